@@ -15,14 +15,16 @@ input can be made again with --replay KIND:INDEX):
 
 Each input is written to a temporary folder and run in-process through
 mciscript.cli.main as `mci check FILE` and
-`mci run --backend kinematic --step-budget N FILE`. The property: each exits
+`mci run --backend kinematic --step-budget N --time-limit T FILE`. The property: each exits
 0, or 1 or 3 with a located error ("FILE:LINE:COL: error:" or
 "FILE:LINE: error:") on stderr; never 70 (internal error), another exit code,
 a Python traceback, or a hang (more than --timeout seconds of wall time, found
 by a SIGALRM timer). `mci check` and `mci run` must also agree on whether the
-program has static errors. A run whose time goes into long simulated `wait`s
-and `sync`s (up to 3600 s each, about 1.4 s of wall time per 1000 s) is not a
-hang: it is let go on up to --slow-limit seconds and counted as slow.
+program has static errors. The step budget bounds loops and calls, the time
+limit (300 simulated seconds by default) the motions and waits. A run whose
+time goes into long simulated `wait`s and `sync`s (about 1.4 s of wall time per
+1000 s) is not a hang: it is let go on up to --slow-limit seconds and counted
+as slow.
 
 Usage:
     python bench/fuzz.py --inputs N --seed S [--kind grammar|mutation|bytes|all] [--out DIR]
@@ -1023,13 +1025,17 @@ def memory_limit(megabytes: int | None):
         resource.setrlimit(resource.RLIMIT_AS, old)
 
 
+DEFAULT_TIME_LIMIT = 300.0  # simulated seconds of a run: a few seconds of wall time on the kinematic backend
+
+
 class Harness:
     """Runs one input through `mci check` and `mci run --backend kinematic` in this process."""
 
     def __init__(self, workdir: str, step_budget: int = 1000, timeout: float = 5.0, slow_limit: float = 60.0,
-                 cache: bool = True):
+                 cache: bool = True, time_limit: float | None = DEFAULT_TIME_LIMIT):
         self.workdir = workdir
         self.step_budget = step_budget
+        self.time_limit = time_limit
         self.timeout = timeout
         self.slow_limit = slow_limit
         self.exception: BaseException | None = None
@@ -1084,11 +1090,14 @@ class Harness:
         started = time.perf_counter()
         results = [
             self._main(["check", path]),
-            self._main(["run", "--backend", "kinematic", "--step-budget", str(self.step_budget), path]),
+            self._main(["run", "--backend", "kinematic", "--step-budget", str(self.step_budget), *self._time_limit(), path]),
         ]
         outcome = self.judge(results)
         outcome.seconds = time.perf_counter() - started
         return outcome
+
+    def _time_limit(self) -> list[str]:
+        return [] if self.time_limit is None else ["--time-limit", str(self.time_limit)]
 
     def _main(self, argv: list[str]) -> Result:
         self.exception = None
@@ -1267,14 +1276,16 @@ def _slug(key: str) -> str:
 def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harness | None = None,
          start: int = 0, keep: int = 20, progress: float = 0.0, memory_mb: int | None = 2048,
          step_budget: int = 1000, timeout: float = 5.0, slow_limit: float = 60.0, cache: bool = True,
-         log=sys.stderr, source: str = "", max_seconds: float | None = None) -> Summary:
+         log=sys.stderr, source: str = "", max_seconds: float | None = None,
+         time_limit: float | None = DEFAULT_TIME_LIMIT) -> Summary:
     """Run n inputs (taking the kinds in turn) from index `start`; failing inputs go to `out`."""
     inputs = Inputs(seed)
     summary = Summary(seed, source=source)
     own_work = None
     if harness is None:
         own_work = tempfile.mkdtemp(prefix="mci-fuzz-")
-        harness = Harness(own_work, step_budget=step_budget, timeout=timeout, slow_limit=slow_limit, cache=cache)
+        harness = Harness(own_work, step_budget=step_budget, timeout=timeout, slow_limit=slow_limit, cache=cache,
+                          time_limit=time_limit)
     if out:
         os.makedirs(out, exist_ok=True)
     started = last_report = time.perf_counter()
@@ -1439,6 +1450,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", help="where failing inputs go (default /tmp/fuzz/out-SEED)")
     ap.add_argument("--keep", type=int, default=20, help="failing inputs written per distinct failure")
     ap.add_argument("--step-budget", type=int, default=1000)
+    ap.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, help="simulated seconds per run (0: none)")
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds per mci command before it is a hang")
     ap.add_argument("--slow-limit", type=float, default=60.0, help="seconds a run in long simulated waits may take")
     ap.add_argument("--memory-mb", type=int, default=2048, help="address space allowed above the start (0: no limit)")
@@ -1454,7 +1466,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.replay or args.minimize:
         work = tempfile.mkdtemp(prefix="mci-fuzz-")
         try:
-            with Harness(work, args.step_budget, args.timeout, args.slow_limit, cache=not args.no_cache) as harness, memory_limit(args.memory_mb):
+            with Harness(work, args.step_budget, args.timeout, args.slow_limit, cache=not args.no_cache,
+                         time_limit=args.time_limit or None) as harness, memory_limit(args.memory_mb):
                 if args.replay:
                     kind, index = args.replay.split(":")
                     name, data = Inputs(args.seed).make(kind, int(index))
@@ -1487,7 +1500,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"fuzzing mciscript {source}: {args.inputs} inputs, seed {args.seed}, kinds {', '.join(kinds)}", flush=True)
     summary = fuzz(args.inputs, args.seed, kinds, out=out, start=args.start, keep=args.keep, progress=args.progress,
                    memory_mb=args.memory_mb or None, step_budget=args.step_budget, timeout=args.timeout,
-                   slow_limit=args.slow_limit, cache=not args.no_cache, source=source, max_seconds=args.max_seconds)
+                   slow_limit=args.slow_limit, cache=not args.no_cache, source=source, max_seconds=args.max_seconds,
+                   time_limit=args.time_limit or None)
     print_summary(summary, out)
     return 1 if summary.failures else 0
 

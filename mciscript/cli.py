@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import signal
 import sys
@@ -63,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a program", description="Run a program on a backend.")
     run.add_argument("file", metavar="FILE", help="the program (.mci)")
     add_run_options(run)
+    run.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
+                     help="stop when the program's time (simulated, or the wall clock's with --realtime) passes "
+                          "SECONDS: a bound for runaway programs")
 
     check = sub.add_parser("check", help="parse and check programs without running them",
                            description="Parse and statically check programs; report every error; move nothing.")
@@ -87,6 +91,16 @@ def build_parser() -> argparse.ArgumentParser:
                               description="List every MCI command with its parameters, units and return codes.")
     commands.add_argument("name", metavar="NAME", nargs="?", help="show one command in full")
     return parser
+
+
+def _seconds(text: str) -> float:
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = math.nan
+    if not (0 < seconds < math.inf):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds above 0")
+    return seconds
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -169,6 +183,8 @@ def cmd_run(options, stdout: TextIO, stderr: TextIO) -> int:
     if isinstance(session, int):
         return session
     controller, clock = session
+    if options.time_limit is not None:
+        clock.time_limit = options.time_limit
     return _execute(program, resolution, controller, clock, options, stdout, stderr)
 
 
@@ -184,6 +200,7 @@ def _execute(program, resolution, controller, clock, options, stdout: TextIO, st
 
 def _run_to_the_end(interpreter, program, resolution, controller, clock, options, outputs, stdout, stderr) -> int:
     from mciscript.backends import BackendError
+    from mciscript.controller.clock import TimeLimitReached
 
     try:
         interpreter.run(program, resolution)
@@ -201,6 +218,11 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         what = "terminated" if isinstance(e, Terminated) else "interrupted"
         stderr.write(f"{what}{' at ' + where if where else ''}: the arm was stopped\n")
         return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
+    except TimeLimitReached as e:  # at the end of the program, while the queued motion finished
+        _stop_arm(controller, clock)
+        where = interpreter.location_text()
+        stderr.write(f"{where + ': ' if where else ''}error: {e} (the program had ended; its queued motion was still running)\n")
+        return EXIT_RUNTIME
     except BackendError as e:  # the backend failed while time passed (wait, sync, the end)
         _stop_arm(controller, clock)
         where = interpreter.location_text()

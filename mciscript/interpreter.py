@@ -19,6 +19,7 @@ from mciscript import values as V
 from mciscript.builtins import BUILTINS, CONSTANTS, ArgError
 from mciscript.checker import Resolution
 from mciscript.commands import COMMANDS
+from mciscript.controller.clock import TimeLimitReached
 from mciscript.errors import BACKEND, RUNTIME, BackendError, MciError, deep_recursion
 from mciscript.marshal import MarshalError, from_mci, to_mci
 from mciscript.mcitypes import OK, RID_OK, VALUE_ERR, HgMatrix, ReturnId
@@ -184,7 +185,10 @@ class Interpreter:
                 raise self.error(ctx, node.seconds, f"wait {V.format_number(t)} is longer than the limit of {MAX_WAIT} s")
             self.where = where
             self.trace_line(node, ctx, f"wait {V.format_number(t)}")
-            clock.wait(t)
+            try:
+                clock.wait(t)
+            except TimeLimitReached as e:
+                raise self.error(ctx, node, str(e)) from None
 
         return wait
 
@@ -201,7 +205,10 @@ class Interpreter:
                     raise self.error(ctx, node.timeout, f"the timeout of sync is a number of seconds from 0 up, not {shown}")
                 limit = min(limit, MAX_WAIT)
             self.where = where
-            rid = clock.sync(limit)
+            try:
+                rid = clock.sync(limit)
+            except TimeLimitReached as e:
+                raise self.error(ctx, node, str(e)) from None
             self.rc = rid
             self.trace_line(node, ctx, "sync" + (f" {V.format_number(limit)}" if limit is not None else ""), rid)
             if rid.id != OK and not tried:

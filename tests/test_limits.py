@@ -93,6 +93,47 @@ def test_an_endless_loop_is_bounded_by_the_step_budget(tmp_path):
     assert code == 1 and "step budget of 10000" in err
 
 
+# ---- --time-limit ------------------------------------------------------------------------------
+
+_LONG_MOVE = "servoON\nmovePTPJointRel [0, 0, 0, -30, 0, 0, 0]\n"
+
+
+def _final_row(record) -> list[float]:
+    rows = record.read_text().splitlines()[1:]
+    return [float(v) for v in rows[-1].split(",")]
+
+
+@pytest.mark.parametrize("waiting, line", [("wait 5\n", 3), ("sync\n", 3), ("", 2)], ids=["wait", "sync", "end"])
+def test_the_time_limit_stops_the_arm_where_the_program_waits(tmp_path, waiting, line):
+    record = tmp_path / "run.csv"
+    code, out, err = run(tmp_path, _LONG_MOVE + waiting + 'print "after"\n', "--time-limit", "0.3", "--record", str(record))
+    assert code == 1 and "the time limit of 0.3 s is used up" in err, err
+    assert f"p.mci:{line}:" in err and "Traceback" not in err
+    assert "after" not in out or waiting == ""
+    final = _final_row(record)
+    assert 0.3 < final[0] < 1.0  # braked from 0.3 s, well before the move's end
+    assert final[1:8] == final[8:15]  # at rest: the arm is where it was told to be
+    assert final[4] > -165.0 + 1.0  # stopped short of the target (J4 = -165)
+
+
+def test_a_program_within_its_time_limit_is_not_touched(tmp_path):
+    code, out, err = run(tmp_path, _LONG_MOVE + "sync\nwait 2\nprint \"done\"\n", "--time-limit", "30")
+    assert (code, out) == (0, "done\n"), err
+
+
+def test_the_time_limit_bounds_a_recursion_of_real_moves(tmp_path):
+    program = "servoON\ndef bounce(p) {\n    movePTPCartesianRel pose(0, 0, 50, 0, 0, 0)\n" \
+              "    movePTPCartesianRel pose(0, 0, -50, 0, 0, 0)\n    sync\n    bounce p\n}\nbounce 1\n"
+    code, _, err = run(tmp_path, program, "--time-limit", "20")
+    assert code == 1 and "p.mci:5:5: error: the time limit of 20 s is used up" in err, err
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "soon"])
+def test_a_time_limit_must_be_a_positive_number_of_seconds(tmp_path, value):
+    code, _, err = run(tmp_path, "servoON\n", "--time-limit", value)
+    assert code == 2 and "not a number of seconds above 0" in err
+
+
 # ---- regressions from fuzzing (bench/fuzz.py) -------------------------------------------------
 
 

@@ -5,6 +5,11 @@ The interpreter's `wait`, `sync` and the end of a program go through a clock.
 program gives the same output every time; `WallClock` paces it to the wall
 clock (`--realtime`, `--gui`, the serial backend). Both have the same methods:
 `now()`, `wait(seconds)`, `sync(timeout)` and `drain()`.
+
+A clock may have a time limit (`mci run --time-limit`): when the program's
+time passes it, the clock raises TimeLimitReached once (the caller stops the
+arm and reports where the program was), then lets time pass freely again so
+that the arm can brake to rest.
 """
 
 from __future__ import annotations
@@ -38,11 +43,28 @@ def _timed_out(timeout: float) -> ReturnId:
     return ReturnId(STATUS_ERR, f"sync timed out after {fmt(timeout)} s with motion still queued")
 
 
+class TimeLimitReached(Exception):
+    """The program's time passed the clock's time limit."""
+
+    def __init__(self, limit: float):
+        super().__init__(f"the time limit of {fmt(limit)} s is used up")
+        self.limit = limit
+
+
 class Clock:
     """The interface of every clock; sync and drain are written once here, on top
     of `now()`, `_step()` and `_pass_time(seconds)`."""
 
     controller: Controller
+    time_limit: float = math.inf  # seconds of the program's time; see TimeLimitReached
+
+    def _check_time_limit(self) -> None:
+        if self.controller.now >= self.time_limit - _TIME_EPSILON:
+            limit, self.time_limit = self.time_limit, math.inf  # once: the arm must be able to brake afterwards
+            raise TimeLimitReached(limit)
+
+    def _left_before_limit(self, seconds: float) -> float:
+        return min(seconds, max(0.0, self.time_limit - self.controller.now))
 
     def now(self) -> float:
         raise NotImplementedError
@@ -72,7 +94,8 @@ class Clock:
                 if remaining <= _TIME_EPSILON:
                     return _timed_out(timeout)
                 step = min(step, remaining)
-            self._pass_time(step)
+            self._pass_time(self._left_before_limit(step))
+            self._check_time_limit()
         alarms = self.controller.getActiveAlarm()[1]
         if alarms:  # the queue is empty because an alarm stopped the arm, not because it arrived
             return ReturnId(STATUS_ERR, f"an alarm is active ({alarms[0].description}): call clearAlarms first")
@@ -81,7 +104,8 @@ class Clock:
     def drain(self) -> None:
         """The end of a program: let the queued motion finish; return at once while paused."""
         while not self.controller.is_idle() and not self.controller.is_paused():
-            self._pass_time(self._step())
+            self._pass_time(self._left_before_limit(self._step()))
+            self._check_time_limit()
 
 
 class SimulatedClock(Clock):
@@ -96,7 +120,10 @@ class SimulatedClock(Clock):
     def wait(self, seconds: float) -> None:
         """Advance the controller by `seconds` (ValueError if negative or not finite)."""
         _check_duration(seconds)
-        self.controller.advance(seconds)
+        left = self._left_before_limit(seconds)
+        self.controller.advance(left)
+        if left < seconds:
+            self._check_time_limit()
 
     def _pass_time(self, seconds: float) -> None:
         self.controller.advance(seconds)
@@ -133,11 +160,12 @@ class WallClock(Clock):
     def wait(self, seconds: float) -> None:
         """Let `seconds` pass on the controller, no faster than the wall (ValueError if negative or not finite)."""
         _check_duration(seconds)
-        target = self.controller.now + seconds
-        self._catch_up(limit=seconds)
+        target = self.controller.now + self._left_before_limit(seconds)
+        self._catch_up(limit=target - self.controller.now)
         while (remaining := target - self.controller.now) > _TIME_EPSILON:
             self._sleep(min(remaining, WALL_STEP))
             self._catch_up(limit=target - self.controller.now)
+        self._check_time_limit()
 
     def _pass_time(self, seconds: float) -> None:
         self._sleep(seconds)
