@@ -3,7 +3,11 @@
 Prints lines per second for mciscript (lex alone, parse, parse + check) and
 the ratio of parse + check to `ast.parse` of an equivalent Python program,
 both measured in this run (the machines are shared and noisy: compare the
-ratio, not the seconds). Usage: python bench/parse_check.py [LINES] [REPEATS]
+ratio, not the seconds). Then the cost of files far past the nesting limit
+(LINES unclosed blocks, one per line, and LINES open parentheses on one line):
+each must stay a located syntax error in time proportional to its length,
+printed as a ratio to parse + check of the well-formed program of as many lines.
+Usage: python bench/parse_check.py [LINES] [REPEATS]
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from timing import median_time  # bench/timing.py (the script's folder is on sys
 
 from mciscript.checker import check
 from mciscript.lexer import tokenize
-from mciscript.parser import parse
+from mciscript.parser import parse, parse_recovering
 from mciscript.source import Source
 
 # One block of mciscript and the same statements in Python (10 lines each).
@@ -79,6 +83,24 @@ def main() -> None:
     print(f"  mciscript parse        {t_parse * 1e3:8.1f} ms  {n / t_parse:10,.0f} lines/s")
     print(f"  mciscript parse+check  {t_check * 1e3:8.1f} ms  {n / t_check:10,.0f} lines/s")
     print(f"ratio parse+check / ast.parse: {t_check / t_py:.2f}x (target <= 2x)")
+    print_broken_files(lines, repeats, t_check * n / lines)
+
+
+def print_broken_files(lines: int, repeats: int, t_good: float) -> None:
+    """Files far past the nesting limit of 400 levels, against a well-formed file of as many lines."""
+    broken = {
+        f"{lines} unclosed blocks, one per line": "if true {\n    x = 1\n" * (lines // 2),
+        f"{lines} unclosed blocks on one line": "if true { " * lines,
+        f"{lines} open parentheses on one line": "x = " + "abs(" * lines + "\n",
+    }
+    print(f"far past the nesting limit (parse with recovery; ratio to parse+check of {lines} good lines, {t_good * 1e3:.1f} ms):")
+    for name, text in broken.items():
+        def parse_broken():
+            _, errors = parse_recovering(Source("broken.mci", text))
+            assert errors
+
+        t = median_time(repeats, parse_broken)
+        print(f"  {name:40} {t * 1e3:8.1f} ms  {t / t_good:6.2f}x")
 
 
 if __name__ == "__main__":

@@ -49,6 +49,7 @@ class Parser:
         self.open = 0  # brackets and blocks open at the current token
         self.broken_names: set[str] = set()
         self.broken_procedures: set[str] = set()
+        self._noted: tuple[int, int, bool] | None = None  # the last statement noted as broken (first, last, saw '->')
         # False while parsing the value of a `with` field: a following `with` applies to the
         # whole record (`p with z = 1 with x = 2`), not to the value.
         self.with_allowed = True
@@ -91,7 +92,7 @@ class Parser:
         Inside an unclosed bracket the lexer gives no NEWLINE, so a token that begins a new
         line ends the broken statement too."""
         braces = 0
-        error_line = self.source.line_col(self.tok.start)[0]
+        text = self.source.text
         while self.tok.kind != "EOF":
             kind = self.tok.kind
             if kind == "{":
@@ -102,14 +103,9 @@ class Parser:
                 braces -= 1
             elif kind in _SEPARATORS and braces == 0:
                 return
-            self.advance()
-            if inside_brackets and braces == 0 and self._begins_line(self.tok) and self.source.line_col(self.tok.start)[0] > error_line:
-                return
-
-    def _begins_line(self, tok: Token) -> bool:
-        text = self.source.text
-        i = text.rfind("\n", 0, tok.start)
-        return not text[i + 1:tok.start].strip()
+            previous = self.advance()
+            if inside_brackets and braces == 0 and "\n" in text[previous.end:self.tok.start]:
+                return  # the token begins a line after the error's
 
     # ---- program and statements --------------------------------------------------
 
@@ -147,13 +143,30 @@ class Parser:
                 self.note_broken_statement(first, self.i)
 
     def note_broken_statement(self, first: int, last: int):
-        """Remember the names a statement dropped for a syntax error would have bound."""
+        """Remember the names a statement dropped for a syntax error would have bound.
+
+        Statements abandoned one inside the other (an error deep in nested blocks) are noted
+        innermost first; each outer one skips the tokens of the one noted just before it, so
+        that a file of thousands of unclosed blocks is not scanned once per level."""
         tokens = self.tokens
         if tokens[first].kind == "def" and tokens[first + 1].kind == "IDENT":
             self.broken_procedures.add(tokens[first + 1].value)
+            self._noted = (first, last, False)
             return
-        after_arrow = False
-        for i in range(first, min(last, len(tokens) - 1)):
+        last = min(last, len(tokens) - 1)
+        inner = self._noted
+        if inner is not None and first <= inner[0] and inner[1] <= last:
+            after_arrow = self._note_names(first, inner[0], False, first)
+            after_arrow = self._note_names(inner[1], last, after_arrow or inner[2], first)
+        else:
+            after_arrow = self._note_names(first, last, False, first)
+        self._noted = (first, last, after_arrow)
+
+    def _note_names(self, lo: int, hi: int, after_arrow: bool, first: int) -> bool:
+        """Note the names bound in tokens[lo:hi] of a statement starting at `first`; returns
+        whether a '->' (whose targets follow) has been seen."""
+        tokens = self.tokens
+        for i in range(lo, hi):
             tok, nxt = tokens[i], tokens[i + 1]
             after_arrow = after_arrow or tok.kind == "->"
             starts_statement = i == first or tokens[i - 1].kind in _STATEMENT_BOUNDARIES
@@ -161,6 +174,7 @@ class Parser:
                 self.broken_names.add(tok.value)
             elif nxt.kind == "IDENT" and (tok.kind in ("->", "for") or (tok.kind == "," and after_arrow)):
                 self.broken_names.add(nxt.value)
+        return after_arrow
 
     def parse_block(self) -> list[ast.Node]:
         """block = "{" statements "}" ;"""

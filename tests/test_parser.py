@@ -6,7 +6,7 @@ import pytest
 
 from mciscript.ast import dump
 from mciscript.errors import ErrorList
-from mciscript.parser import MAX_NESTING, parse
+from mciscript.parser import MAX_NESTING, parse, parse_recovering
 from mciscript.source import Source
 
 
@@ -149,3 +149,17 @@ def test_an_open_bracket_at_the_end_is_marked_incomplete():
     with pytest.raises(ErrorList) as info:
         parse(Source("<stdin>", "x = "))
     assert not info.value.errors[0].at_eof
+
+
+def _broken_names(text: str) -> frozenset[str]:
+    program, errors = parse_recovering(Source("t.mci", text))
+    assert errors
+    return program.broken_names
+
+
+def test_names_bound_in_nested_blocks_that_are_never_closed_are_all_noted():
+    text = "if true {\n    a = 1\n    for i in [1] {\n        try getState -> s\n        b = 2\n        while true {\n"
+    assert _broken_names(text) >= {"a", "i", "s", "b"}
+    levels = 2 * MAX_NESTING  # past the nesting limit: the deepest statements are dropped one by one
+    deep = "".join(f"if true {{\n    v{k} = 1\n" for k in range(levels))
+    assert _broken_names(deep) == {f"v{k}" for k in range(levels)}
