@@ -298,6 +298,7 @@ def _discard_if_paused(controller, stderr: TextIO) -> None:
 def _stop_arm(controller, clock) -> None:
     """After an abort the arm is never left moving: stop it and let it come to rest. A second
     Ctrl-C (or a SIGTERM) meanwhile does not cut the deceleration short."""
+    clock.time_limit = math.inf  # braking takes the time it takes, also past --time-limit
     with _signals_deferred():
         try:
             controller.stop()

@@ -116,6 +116,15 @@ def test_the_time_limit_stops_the_arm_where_the_program_waits(tmp_path, waiting,
     assert final[4] > -165.0 + 1.0  # stopped short of the target (J4 = -165)
 
 
+def test_an_error_right_at_the_time_limit_still_brings_the_arm_to_rest(tmp_path):
+    record = tmp_path / "run.csv"
+    program = "servoON\nsetSpeedJoint 20\nmovePTPJointRel [0, 0, 0, -30, 0, 0, 0]\nwait 0.5\nassert false\n"
+    code, _, err = run(tmp_path, program, "--time-limit", "0.5", "--record", str(record))
+    assert code == 1 and "assertion failed" in err
+    final = _final_row(record)
+    assert final[0] > 0.5 and final[1:8] == final[8:15]  # it braked past the limit, to rest
+
+
 def test_a_program_within_its_time_limit_is_not_touched(tmp_path):
     code, out, err = run(tmp_path, _LONG_MOVE + "sync\nwait 2\nprint \"done\"\n", "--time-limit", "30")
     assert (code, out) == (0, "done\n"), err
