@@ -60,6 +60,7 @@ import signal
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -946,6 +947,7 @@ class Result:
     seconds: float
     exception: BaseException | None = None
     slow: bool = False  # the timeout was passed in simulated waits and let go on
+    warnings: tuple[str, ...] = ()  # Python warnings raised during the run (a user would see them on stderr)
 
 
 @dataclass
@@ -1125,20 +1127,23 @@ class Harness:
 
         previous = signal.signal(signal.SIGALRM, on_alarm)
         stdout, stderr = _Sink(), io.StringIO()
-        code, exception = None, None
+        code, exception, caught = None, None, []
         signal.setitimer(signal.ITIMER_REAL, self.timeout)
         try:
-            code = cli.main(argv, stdout, stderr)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                code = cli.main(argv, stdout, stderr)
         except BaseException as e:  # FuzzTimeout, or anything main() let out
             exception = e
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, previous)
+        shown = tuple(f"{w.category.__name__}: {w.message} ({os.path.basename(w.filename)}:{w.lineno})" for w in caught)
         if exception is None and code == cli.EXIT_INTERNAL:
             exception = self.exception
         if isinstance(exception, KeyboardInterrupt):
             raise exception
-        return Result(argv[0], code, stderr.getvalue(), time.perf_counter() - started, exception, state["slow"])
+        return Result(argv[0], code, stderr.getvalue(), time.perf_counter() - started, exception, state["slow"], shown)
 
     def judge(self, results: list[Result]) -> Outcome:
         outcome = Outcome(None, results=results, slow=any(r.slow for r in results))
@@ -1158,6 +1163,10 @@ class Harness:
             if r.code == cli.EXIT_INTERNAL or INTERNAL.search(r.stderr):
                 outcome.key = f"internal error in {r.command}"
                 outcome.detail = r.stderr[-2000:]
+                return outcome
+            if r.warnings:
+                outcome.key = f"warning from {r.command}: {r.warnings[0]}"
+                outcome.detail = "\n".join(r.warnings)
                 return outcome
             if TRACEBACK.search(r.stderr):
                 outcome.key = f"traceback on stderr of {r.command}"

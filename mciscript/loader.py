@@ -63,6 +63,11 @@ class _Loader:
         return program
 
     def resolve(self, node: ast.Include, source: Source, directory: str, stack: tuple[str, ...]) -> None:
+        if "\0" in node.path:  # the operating system cannot take it (found by fuzzing)
+            shown = node.path.replace("\0", "\\0")
+            self.errors.append(MciError(f"cannot include '{shown}': a file name cannot contain a NUL character",
+                                        source, node.start, node.end, STATIC))
+            return
         path = os.path.normpath(os.path.join(directory, node.path))
         key = os.path.realpath(path)
         if len(stack) >= MAX_INCLUDE_DEPTH:

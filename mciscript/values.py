@@ -86,7 +86,7 @@ def format_value(value: object) -> str:
 # The longest string a program may build, and the most list elements a value may print: documented
 # limits (a string doubled in a loop, or a list holding itself twice at each level, grows exponentially).
 MAX_STRING = 10_000_000
-MAX_PRINTED_ELEMENTS = 10_000_000
+MAX_PRINTED_ELEMENTS = 1_000_000  # formatting takes about 0.4 µs a number: 1,000,000 print in well under a second
 
 
 def repr_value(value: object) -> str:

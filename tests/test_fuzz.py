@@ -126,6 +126,28 @@ def test_long_simulated_waits_are_slow_not_hangs(tmp_path):
     assert outcome.key is None and outcome.slow
 
 
+def test_a_python_warning_is_a_failure(harness, monkeypatch):
+    import warnings
+
+    from mciscript import values
+
+    real = values.format_number
+
+    def noisy(x):
+        warnings.warn("overflow encountered in dot", RuntimeWarning)
+        return real(x)
+
+    monkeypatch.setattr(values, "format_number", noisy)
+    outcome = harness.run("fuzz.mci", b"print 1.5\n")
+    assert outcome.key is not None and outcome.key.startswith("warning from run: RuntimeWarning: overflow")
+
+
+def test_huge_offsets_give_no_numpy_warning(harness):
+    program = b"servoON\nsetControlPointOffset frame(1e200, 0, 0, 0, 0, 0)\ntry movePTPCartesianAbs pose(300, 0, 300, 180, 0, 0)\n"
+    outcome = harness.run("fuzz.mci", program)  # found by fuzzing: numpy's norm overflowed
+    assert outcome.key is None, outcome.detail
+
+
 def test_an_unlocated_error_is_a_failure(harness, monkeypatch):
     from mciscript import errors
 

@@ -156,6 +156,13 @@ def test_a_string_doubled_in_a_loop_stops_at_its_limit(tmp_path):
     assert code == 1 and "more than the limit of 10,000,000" in err
 
 
+def test_a_million_elements_print_and_more_are_refused(tmp_path):
+    code, out, err = run(tmp_path, "print range(1000000)\n")
+    assert code == 0 and out.startswith("[0, 1, 2, ") and out.endswith(", 999999]\n"), err
+    code, out, err = run(tmp_path, "x = range(10000000)\nprint len(x)\nprint x\n")  # found by fuzzing: 8 s of output
+    assert (code, out) == (1, "10000000\n") and "too large to print (more than 1,000,000 elements" in err
+
+
 def test_a_list_holding_itself_twice_per_level_cannot_print_forever(tmp_path):
     code, out, err = run(tmp_path, "x = []\nrepeat 40 { x = [x, x] }\nprint len(x)\nprint x\n")
     assert (code, out) == (1, "2\n") and "too large to print" in err
@@ -173,3 +180,11 @@ def test_the_same_refused_linear_move_in_a_loop_is_refused_every_time(tmp_path):
               "    if rc == VALUE_ERR { n = n + 1 }\n}\nprint n\n"
     code, out, err = run(tmp_path, program)
     assert (code, out) == (0, "300\n"), err
+
+
+def test_an_include_whose_name_holds_a_nul_byte_is_a_located_error(tmp_path):
+    path = tmp_path / "p.mci"
+    path.write_bytes(b'servoON\ninclude "_cycle_b.\x00ci"\n')  # found by fuzzing: ValueError from os.path
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["check", str(path)], out, err) == 3
+    assert "p.mci:2:1: error: cannot include '_cycle_b.\\0ci': a file name cannot contain a NUL character" in err.getvalue()

@@ -211,7 +211,7 @@ class ArmKinematics:
 
     def _solve(self, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> IkResult:
         flange_target = to_se3(base).actInv(to_se3(target.carPos)) * to_se3(tool).inverse()
-        beyond = float(np.linalg.norm(flange_target.translation - self._shoulder)) - self._reach
+        beyond = math.dist(flange_target.translation, self._shoulder) - self._reach  # no overflow for huge offsets
         if beyond > 1e-4:  # a quick answer for the hopeless case
             return IkResult(None, beyond * 1000.0, 0.0,
                             f"the target is {_num(beyond * 1000.0)} mm beyond the arm's reach")
