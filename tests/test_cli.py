@@ -271,3 +271,13 @@ def test_realtime_paces_the_clock_to_the_wall(tmp_path):
     elapsed = time.monotonic() - t0
     assert (code, out) == (0, "1\n"), err
     assert elapsed >= 0.2 + 0.3  # the move (about 0.45 s) and the wait took wall time
+
+
+def test_control_characters_of_a_source_line_are_shown_harmlessly_in_an_error(tmp_path):
+    path = tmp_path / "ctl.mci"
+    path.write_bytes("x = 1 +\x1b]0;pwned\x07 \u202e\n".encode())  # would retitle the terminal and reverse the text
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["check", str(path)], out, err) == 3
+    excerpt = err.getvalue().splitlines()[1:3]
+    assert excerpt == ["    x = 1 +\u241b]0;pwned\u2407 \ufffd", "           ^"]
+    assert not any(ch in err.getvalue() for ch in "\x1b\x07\u202e")
