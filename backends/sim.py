@@ -22,10 +22,9 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import tomllib
-from dataclasses import dataclass
 
 from mciscript.backends.base import Backend, BackendError
+from mciscript.backends.scene import Box, SceneError, parse_boxes, read_scene
 from mciscript.mcitypes import Alarm, AlarmType
 
 ALARM_COLLISION = 200
@@ -34,64 +33,6 @@ _DEGREES = 180.0 / math.pi
 
 # Friction of the fingers and of the boxes, so that a grasp holds.
 _GRIP_FRICTION = 1.5
-_DEFAULT_BOX_MASS = 0.1  # kg
-
-
-@dataclass(frozen=True)
-class Box:
-    """A box on the floor: size and position of its centre in mm (arm base frame), yaw in degrees."""
-
-    name: str
-    size: tuple[float, float, float]
-    position: tuple[float, float, float]
-    yaw: float = 0.0
-    mass: float = _DEFAULT_BOX_MASS
-    color: tuple[float, float, float, float] = (0.9, 0.5, 0.1, 1.0)
-    fixed: bool = False  # an obstacle: it does not move, and even the fingers must not touch it
-
-
-def read_scene(path: str) -> tuple[Box, ...]:
-    """The boxes of a scene file (TOML with [[boxes]] tables); BackendError for a bad file."""
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except OSError as e:
-        raise BackendError(f"cannot read the scene file {path}: {e.strerror or e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise BackendError(f"{path}: not a valid TOML file: {e}") from None
-    return parse_boxes(data.get("boxes", []), path)
-
-
-def parse_boxes(entries, where: str) -> tuple[Box, ...]:
-    if not isinstance(entries, list):
-        raise BackendError(f"{where}: 'boxes' must be a list of [[boxes]] tables")
-    boxes = []
-    for n, entry in enumerate(entries, start=1):
-        if not isinstance(entry, dict):
-            raise BackendError(f"{where}: box {n} must be a table")
-        unknown = set(entry) - {"name", "size", "position", "yaw", "mass", "color", "fixed"}
-        if unknown:
-            raise BackendError(f"{where}: box {n} has unknown keys: {', '.join(sorted(unknown))}")
-        try:
-            size = _triple(entry["size"])
-            position = _triple(entry["position"])
-            box = Box(
-                name=str(entry.get("name", f"box {n}")),
-                size=size,
-                position=position,
-                yaw=float(entry.get("yaw", 0.0)),
-                mass=float(entry.get("mass", _DEFAULT_BOX_MASS)),
-                color=tuple(float(c) for c in entry.get("color", (0.9, 0.5, 0.1, 1.0))),  # type: ignore[arg-type]
-                fixed=bool(entry.get("fixed", False)),
-            )
-        except KeyError as e:
-            raise BackendError(f"{where}: box {n} needs {e.args[0]} (mm)") from None
-        except (TypeError, ValueError):
-            raise BackendError(f"{where}: box {n}: size and position are 3 numbers (mm), mass a number (kg)") from None
-        if min(box.size) <= 0 or box.mass <= 0 or len(box.color) != 4:
-            raise BackendError(f"{where}: box {n}: sizes and mass must be above 0, color 4 numbers (RGBA)")
-        boxes.append(box)
-    return tuple(boxes)
 
 
 @contextlib.contextmanager
@@ -150,6 +91,10 @@ class SimBackend(Backend):
         self.p = pybullet
         self.realtime = gui
         self._gui = gui
+        if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            # PyBullet would end the whole process from its C code ("cannot connect to X server")
+            raise BackendError("--gui needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set "
+                               "(run headless without --gui, or under xvfb-run)")
         try:
             with _quiet_stdout():  # the GUI prints its OpenGL set-up on stdout, into the program's output
                 self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
@@ -397,4 +342,4 @@ class SimBackend(Backend):
         return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
 
 
-__all__ = ["Box", "SimBackend", "read_scene", "parse_boxes", "ALARM_COLLISION"]
+__all__ = ["Box", "SceneError", "SimBackend", "read_scene", "parse_boxes", "ALARM_COLLISION"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import math
 import os
 import signal
@@ -85,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Ping servo ids 0..252 at a baud rate (or at each common one) and list "
                                       "the id, model and firmware of each servo that answers.")
     scan.add_argument("--port", required=True, metavar="DEV", help="a serial device or pyserial URL")
-    scan.add_argument("--baud", type=int, metavar="B", help=f"the baud rate (default: each of {', '.join(map(str, SCAN_BAUDRATES))})")
+    scan.add_argument("--baud", type=_count, metavar="B", help=f"the baud rate (default: each of {', '.join(map(str, SCAN_BAUDRATES))})")
 
     commands = sub.add_parser("commands", help="list the MCI commands",
                               description="List every MCI command with its parameters, units and return codes.")
@@ -103,6 +104,16 @@ def _seconds(text: str) -> float:
     return seconds
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number above 0")
+    return value
+
+
 def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                    help=f"where the program runs (default: {DEFAULT_BACKEND})")
@@ -118,13 +129,13 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--snapshot", metavar="OUT.png", help="a picture of the simulation at the end of the run")
     p.add_argument("--movie", metavar="OUT.gif", help="an animation of the simulation, 10 frames per simulated second")
     p.add_argument("--traceback", action="store_true", help="show Python tracebacks (for mciscript's developers)")
-    p.add_argument("--step-budget", type=int, metavar="N",
+    p.add_argument("--step-budget", type=_count, metavar="N",
                    help="stop after N loop iterations and procedure calls (a bound for generated programs)")
 
 
 def main(argv: list[str] | None = None, stdout: TextIO | None = None, stderr: TextIO | None = None) -> int:
-    stdout = stdout or sys.stdout
-    stderr = stderr or sys.stderr
+    stdout = stdout or sys.stdout or _devnull()  # sys.stdout is None when the shell closed it (>&-)
+    stderr = stderr or sys.stderr or _devnull()
     argv = sys.argv[1:] if argv is None else argv
     show_traceback = "--traceback" in argv
     try:
@@ -147,12 +158,33 @@ def main(argv: list[str] | None = None, stdout: TextIO | None = None, stderr: Te
     except BrokenPipeError:  # `mci commands | head`: the reader left; not an error of ours
         _silence_stdout()
         return EXIT_RUNTIME
-    except Exception as e:  # a bug in mciscript: say so plainly
+    except Exception as e:  # a bug in mciscript: say so plainly, unless the output could not be written
+        if isinstance(e, OSError) and e.errno in _OUTPUT_ERRNOS:
+            if stdout is sys.stdout:  # what is left in its buffer cannot be written either
+                _silence_stdout()
+            _write_safely(stderr, f"mci: cannot write the output: {e.strerror}\n")
+            return EXIT_RUNTIME
         if show_traceback:
             traceback.print_exc(file=stderr)
         stderr.write(f"internal error: {type(e).__name__}: {e}\n"
                      "This is a bug in mciscript; run again with --traceback and report it.\n")
         return EXIT_INTERNAL
+
+
+# A disk that is full, a quota, a device that fails: the output cannot be written, through no fault of ours.
+_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+
+
+def _devnull(mode: str = "w"):
+    return open(os.devnull, mode, encoding="utf-8")
+
+
+def _write_safely(stream: TextIO, text: str) -> None:
+    try:
+        stream.write(text)
+        stream.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def _silence_stdout() -> None:
@@ -179,6 +211,7 @@ def cmd_run(options, stdout: TextIO, stderr: TextIO) -> int:
     program, resolution, errors = analyse(source, os.path.dirname(options.file) or ".")
     if errors:
         return _report(errors, stderr)
+    _check_outputs(options, options.file)
     session = _open_session(options, stderr)
     if isinstance(session, int):
         return session
@@ -195,7 +228,20 @@ def _execute(program, resolution, controller, clock, options, stdout: TextIO, st
     interpreter = Interpreter(controller, clock, stdout, trace=options.trace, step_budget=options.step_budget,
                               on_call=outputs.on_call)
     with _interruptible():
-        return _run_to_the_end(interpreter, program, resolution, controller, clock, options, outputs, stdout, stderr)
+        code = _run_to_the_end(interpreter, program, resolution, controller, clock, options, outputs, stdout, stderr)
+    return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
+
+
+def _check_outputs(options, program: str | None) -> None:
+    """Every output option can be written, and none would overwrite an input or another output."""
+    from mciscript.output_paths import OutputPathError, check_output_paths
+
+    profile = options.robot if options.robot.endswith(".toml") else None
+    scene = getattr(options, "scene", None) or _scene_beside(program, options.backend)
+    try:
+        check_output_paths(options, [program, profile, scene])
+    except OutputPathError as e:
+        raise UsageError(str(e)) from None
 
 
 def _run_to_the_end(interpreter, program, resolution, controller, clock, options, outputs, stdout, stderr) -> int:
@@ -206,7 +252,6 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         interpreter.run(program, resolution)
         clock.drain()
         _discard_if_paused(controller, stderr)
-        outputs.snapshot()
         return EXIT_OK
     except MciError as e:
         _stop_arm(controller, clock)
@@ -232,9 +277,11 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         _stop_arm(controller, clock)
         raise
     finally:
-        stdout.flush()
-        outputs.finish(program.source.name, stderr)
-        controller.backend.close()
+        try:
+            stdout.flush()
+        finally:  # a full disk must not cost the record and the pictures
+            outputs.finish(program.source.name, stderr)
+            controller.backend.close()
 
 
 class _Outputs:
@@ -243,6 +290,7 @@ class _Outputs:
     def __init__(self, controller, options):
         from mciscript.recording import Movie, Recorder
 
+        self.failed = False  # an output could not be written
         self.options = options
         self.backend = controller.backend
         self.csv_file = None
@@ -258,27 +306,35 @@ class _Outputs:
         if self.recorder is not None:
             self.recorder.on_call(name, line, result)
 
-    def snapshot(self) -> None:
-        if getattr(self.options, "snapshot", None):
-            from mciscript.recording import write_snapshot
-
-            write_snapshot(self.backend, self.options.snapshot)
-
     def finish(self, title: str, stderr: TextIO) -> None:
-        """Close the record and write the pictures, also after an abort; a failure is reported, not raised."""
+        """Close the record and write the pictures, also after an abort. Each output is written
+        even when another fails; a failure is reported (and sets `failed`), not raised."""
+        from mciscript.recording import write_plot, write_snapshot
+
+        options = self.options
+        steps = []
+        if self.recorder is not None:
+            steps.append((options.record or options.plot, self._close_record))
+        if options.plot:
+            steps.append((options.plot, lambda: write_plot(self.recorder, options.plot, title)))
+        if getattr(options, "snapshot", None):
+            steps.append((options.snapshot, lambda: write_snapshot(self.backend, options.snapshot)))
+        if self.movie is not None:
+            steps.append((options.movie, lambda: self.movie.write(options.movie)))
+        for path, step in steps:
+            try:
+                step()
+            except Exception as e:  # a full disk, a folder removed meanwhile: the other outputs still get written
+                self.failed = True
+                reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+                stderr.write(f"error: cannot write {path}: {reason}\n")
+
+    def _close_record(self) -> None:
         try:
-            if self.recorder is not None:
-                self.recorder.finish()
+            self.recorder.finish()
+        finally:
             if self.csv_file is not None:
                 self.csv_file.close()
-            if self.options.plot:
-                from mciscript.recording import write_plot
-
-                write_plot(self.recorder, self.options.plot, title)
-            if self.movie is not None:
-                self.movie.write(self.options.movie)
-        except OSError as e:
-            stderr.write(f"error: cannot write {e.filename or 'an output file'}: {e.strerror or e}\n")
 
 
 def _open_output(path: str, **kwargs):
@@ -357,8 +413,10 @@ def _unavailable_options(options) -> str:
     for flag in ("gui", "scene", "snapshot", "movie"):
         if getattr(options, flag, None) and options.backend != "sim":
             return f"mci: --{flag} goes with --backend sim (the simulator)"
-    if options.port and options.backend != "serial":
+    if options.port is not None and options.backend != "serial":
         return "mci: --port goes with --backend serial"
+    if options.backend == "serial" and not options.port:
+        return "mci: --backend serial needs --port DEV (a serial device, or dxlsim://PROFILE for a simulated bus)"
     return ""
 
 
@@ -373,6 +431,7 @@ def _scene_beside(program: str | None, backend: str) -> str | None:
 def _open_session(options, stderr: TextIO):
     """The controller and the clock for the chosen backend, or an exit code."""
     from mciscript.backends import BackendError, open_backend
+    from mciscript.backends.scene import SceneError
     from mciscript.controller import Controller
     from mciscript.controller.clock import SimulatedClock, WallClock
     from mciscript.profile import ProfileError, load_profile
@@ -384,6 +443,8 @@ def _open_session(options, stderr: TextIO):
     scene = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
     try:
         backend = open_backend(options.backend, profile, port=options.port, gui=options.gui, scene=scene)
+    except SceneError as e:  # an input file of the user's, like the profile
+        raise UsageError(f"mci: {e}") from None
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND
@@ -477,11 +538,18 @@ def cmd_repl(options, stdout: TextIO, stderr: TextIO) -> int:
     if unavailable:
         raise UsageError(unavailable)
     options.realtime = True  # in the REPL a queued motion happens while the user watches
+    _check_outputs(options, None)
     session = _open_session(options, stderr)
     if isinstance(session, int):
         return session
     controller, clock = session
-    return run_repl(controller, clock, options, sys.stdin, stdout, stderr)
+    stdin = sys.stdin or _devnull("r")  # a closed stdin (<&-) is an empty one
+    outputs = _Outputs(controller, options)
+    try:
+        code = run_repl(controller, clock, options, stdin, stdout, stderr, on_call=outputs.on_call)
+    finally:
+        outputs.finish("mci repl", stderr)
+    return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
 
 
 def cmd_scan(options, stdout: TextIO, stderr: TextIO) -> int:

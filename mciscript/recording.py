@@ -18,6 +18,7 @@ from mciscript.mcitypes import OK
 
 DECIMATION = 10  # control cycles per recorded row
 MOVIE_FRAME_PERIOD = 0.1  # s of simulated time between frames of --movie
+MAX_MOVIE_FRAMES = 1200  # then every other frame goes, and the period doubles (see Movie)
 MOTION_COMMANDS = {
     "movePTPJointAbs", "movePTPJointRel", "movePTPCartesianAbs", "movePTPCartesianRel",
     "moveLinearCartesianAbs", "moveLinearCartesianRel", "openGripper", "closeGripper", "moveGripper",
@@ -158,40 +159,38 @@ def write_snapshot(backend, path: str) -> None:
 
 
 class Movie:
-    """Frames of the simulation every MOVIE_FRAME_PERIOD of simulated time, written as a GIF."""
+    """Frames of the simulation every MOVIE_FRAME_PERIOD of simulated time, written as a GIF.
+
+    Memory is bounded: frames are kept as 256-colour images (a quarter of the RGB size), and
+    when a long run has MAX_MOVIE_FRAMES of them every other one is dropped and the period
+    doubles, so the movie of a long program still plays in real time, at a lower frame rate."""
 
     def __init__(self, controller, backend, width: int = 320, height: int = 240):
         self.backend, self.width, self.height = backend, width, height
         self.frames = []
+        self.period = MOVIE_FRAME_PERIOD
         self._next = 0.0
         controller.cycle_hooks.append(self.on_cycle)
 
     def on_cycle(self, controller) -> None:
         if controller.now + 1e-9 >= self._next:
-            self.frames.append(self.backend.render(self.width, self.height))
-            self._next += MOVIE_FRAME_PERIOD
+            self.frames.append(self._frame())
+            self._next += self.period
+            if len(self.frames) >= MAX_MOVIE_FRAMES:
+                del self.frames[1::2]
+                self.period *= 2
+                self._next = controller.now + self.period
+
+    def _frame(self):
+        from PIL import Image
+
+        return Image.fromarray(self.backend.render(self.width, self.height)).quantize(256)
 
     def write(self, path: str) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib.animation import FuncAnimation, PillowWriter
-
         if not self.frames:
-            self.frames.append(self.backend.render(self.width, self.height))
-        fig = plt.figure(figsize=(self.width / 100, self.height / 100), dpi=100)
-        ax = fig.add_axes([0, 0, 1, 1])
-        ax.axis("off")
-        image = ax.imshow(self.frames[0])
-
-        def show(i):
-            image.set_data(self.frames[i])
-            return (image,)
-
-        animation = FuncAnimation(fig, show, frames=len(self.frames), blit=True)
-        animation.save(path, writer=PillowWriter(fps=round(1 / MOVIE_FRAME_PERIOD)))
-        plt.close(fig)
+            self.frames.append(self._frame())
+        first, rest = self.frames[0], self.frames[1:]
+        first.save(path, format="GIF", save_all=True, append_images=rest, duration=round(self.period * 1000), loop=0)
 
 
 __all__ = ["Recorder", "write_plot", "write_snapshot", "Movie"]

@@ -84,14 +84,14 @@ class Session:
     """The REPL's state across inputs, and how one input is run."""
 
     def __init__(self, controller, clock, out: TextIO, err: TextIO, *, trace: bool = False,
-                 step_budget: int | None = None, show_traceback: bool = False, directory: str = "."):
+                 step_budget: int | None = None, show_traceback: bool = False, directory: str = ".", on_call=None):
         self.controller = controller
         self.clock = clock
         self.out = out
         self.err = err
         self.show_traceback = show_traceback
         self.directory = directory  # where `include` paths start
-        self.interpreter = Interpreter(controller, clock, out, trace=trace, step_budget=step_budget)
+        self.interpreter = Interpreter(controller, clock, out, trace=trace, step_budget=step_budget, on_call=on_call)
         self.known_globals: set[str] = set()
         self.next_line = 1
         self.failures = 0
@@ -904,10 +904,10 @@ def is_terminal(stdin, stdout) -> bool:
         return False
 
 
-def run_repl(controller, clock, options, stdin, stdout: TextIO, stderr: TextIO) -> int:
-    """`mci repl`: the prompt on a terminal, piped mode otherwise."""
+def run_repl(controller, clock, options, stdin, stdout: TextIO, stderr: TextIO, on_call=None) -> int:
+    """`mci repl`: the prompt on a terminal, piped mode otherwise. on_call: see Interpreter."""
     session = Session(controller, clock, stdout, stderr, trace=options.trace,
-                      step_budget=options.step_budget, show_traceback=options.traceback)
+                      step_budget=options.step_budget, show_traceback=options.traceback, on_call=on_call)
     if not is_terminal(stdin, stdout):
         return run_piped(session, stdin)
     from mciscript import __version__

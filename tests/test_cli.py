@@ -96,7 +96,9 @@ def test_the_serial_backend_needs_a_profile_with_servos_and_a_port(tmp_path):
     code, _, err = mci("run", "--backend", "serial", "--port", "/dev/null", path)
     assert code == 4 and "the panda profile has no [serial] table" in err
     code, _, err = mci("run", "--backend", "serial", "--robot", "crane_x7", path)
-    assert code == 4 and "--backend serial needs --port" in err
+    assert code == 2 and "--backend serial needs --port" in err
+    code, _, err = mci("run", "--backend", "serial", "--robot", "crane_x7", "--port", "", path)
+    assert code == 2 and "--backend serial needs --port" in err
 
 
 @pytest.mark.parametrize("flag", [["--gui"], ["--snapshot", "x.png"], ["--movie", "x.gif"], ["--scene", "s.toml"]])

@@ -331,7 +331,7 @@ def test_repl_takes_the_options_of_run(monkeypatch):
 
 
 def test_repl_refuses_what_run_refuses(monkeypatch):
-    assert _repl(monkeypatch, "", "--backend", "serial")[0] == 4
+    assert _repl(monkeypatch, "", "--backend", "serial")[0] == 2  # no --port
     assert _repl(monkeypatch, "", "--backend", "kinematic", "--gui")[0] == 2
 
 

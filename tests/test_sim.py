@@ -107,24 +107,6 @@ def test_a_box_in_the_way_of_the_arm_raises_an_alarm_naming_it(sim):
     assert any("touches the wall" in d for d in descriptions), descriptions
 
 
-@pytest.mark.parametrize(
-    "text, message",
-    [
-        ("[[boxes]]\nsize = [1, 2]\nposition = [0, 0, 0]\n", "size and position are 3 numbers"),
-        ("[[boxes]]\nposition = [0, 0, 0]\n", "needs size"),
-        ("[[boxes]]\nsize = [1, 1, 1]\nposition = [0, 0, 0]\nweight = 3\n", "unknown keys: weight"),
-        ("boxes = 3\n", "must be a list"),
-        ("[[boxes\n", "not a valid TOML file"),
-    ],
-)
-def test_bad_scene_files_are_clear_errors(tmp_path, text, message):
-    path = tmp_path / "scene.toml"
-    path.write_text(text)
-    with pytest.raises(BackendError) as info:
-        read_scene(str(path))
-    assert message in str(info.value)
-
-
 def run_mci(tmp_path, program: str, *options: str):
     path = tmp_path / "p.mci"
     path.write_text(program)
@@ -153,8 +135,30 @@ def test_record_plot_snapshot_and_movie(tmp_path):
     for name in ("plot.png", "snap.png"):
         with open(files[name], "rb") as f:
             assert f.read(8) == b"\x89PNG\r\n\x1a\n"
-    with open(files["run.gif"], "rb") as f:
-        assert f.read(6) in (b"GIF89a", b"GIF87a")
+    from PIL import Image
+
+    with Image.open(files["run.gif"]) as movie:
+        assert movie.format == "GIF" and movie.size == (320, 240)
+        seconds = float(rows[-1][0])
+        assert abs(movie.n_frames - seconds / 0.1) <= 2  # a frame every 0.1 s of simulated time
+        assert movie.info["duration"] == 100  # played in real time
+
+
+def test_a_long_movie_keeps_a_bounded_number_of_frames():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from mciscript.recording import MAX_MOVIE_FRAMES, Movie
+
+    controller = SimpleNamespace(now=0.0, cycle_hooks=[])
+    backend = SimpleNamespace(render=lambda w, h: np.zeros((h, w, 3), dtype=np.uint8))
+    movie = Movie(controller, backend, width=8, height=6)
+    for step in range(1, 600_001):  # ten simulated minutes of 1 ms cycles
+        controller.now = step * 0.001
+        movie.on_cycle(controller)
+    assert MAX_MOVIE_FRAMES // 2 <= len(movie.frames) < MAX_MOVIE_FRAMES
+    assert abs(len(movie.frames) * movie.period - 600.0) < 2 * movie.period  # it still spans the whole run
 
 
 def test_the_record_is_complete_when_the_program_aborts(tmp_path):

@@ -1,0 +1,77 @@
+"""The files `mci run` and `mci repl` are asked to write, checked before anything runs.
+
+A record, plot, snapshot or movie that cannot be written is found out after a
+program has moved the arm for minutes, unless it is checked first: each
+output must have a file name the writer understands, a folder that exists,
+and must not be a folder, the program, the robot profile, the scene, or
+another output of the same run (which would overwrite it).
+"""
+
+from __future__ import annotations
+
+import os
+
+# The extensions each writer takes (matplotlib's savefig and imsave choose the format by it).
+EXTENSIONS = {
+    "record": None,  # any name: the file is CSV
+    "plot": (".png", ".pdf", ".svg"),
+    "snapshot": (".png",),
+    "movie": (".gif",),
+}
+
+
+class OutputPathError(Exception):
+    """An output option that cannot be honoured; the message says which and why."""
+
+
+def check_output_paths(options, inputs: list[str]) -> None:
+    """Raise OutputPathError for the first output option of `options` that cannot be written.
+    `inputs` are the files the run reads (program, profile, scene): no output may replace one."""
+    seen: dict[str, str] = {os.path.realpath(p): f"the {what}" for what, p in _named_inputs(inputs)}
+    for flag, extensions in EXTENSIONS.items():
+        path = getattr(options, flag, None)
+        if path is None:
+            continue
+        _check_one(flag, path, extensions)
+        key = os.path.realpath(path)
+        if key in seen:
+            raise OutputPathError(f"mci: --{flag} {path} would overwrite {seen[key]}")
+        seen[key] = f"the file of --{flag}"
+
+
+def _named_inputs(inputs: list[str]):
+    names = ("program", "robot profile", "scene")
+    return [(name, path) for name, path in zip(names, inputs) if path]
+
+
+def _check_one(flag: str, path: str, extensions: tuple[str, ...] | None) -> None:
+    if not path:
+        raise OutputPathError(f"mci: --{flag} needs a file name")
+    if extensions and os.path.splitext(path)[1].lower() not in extensions:
+        raise OutputPathError(f"mci: --{flag} writes {_either(extensions)} files; '{path}' has another ending")
+    if os.path.isdir(path):
+        raise OutputPathError(f"mci: cannot write '{path}': it is a folder")
+    folder = os.path.dirname(path) or "."
+    if not os.path.isdir(folder):
+        raise OutputPathError(f"mci: cannot write '{path}': the folder '{folder}' does not exist")
+    _try_writing(path)
+
+
+def _either(extensions: tuple[str, ...]) -> str:
+    return extensions[0] if len(extensions) == 1 else ", ".join(extensions[:-1]) + " or " + extensions[-1]
+
+
+def _try_writing(path: str) -> None:
+    """Open the file for appending (and remove it again if this made it): the one test that also
+    catches read-only file systems, /proc, and permissions that os.access misjudges for root."""
+    existed = os.path.exists(path)
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as e:
+        raise OutputPathError(f"mci: cannot write '{path}': {e.strerror or e}") from None
+    if not existed:
+        try:
+            os.remove(path)
+        except OSError:
+            pass

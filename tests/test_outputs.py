@@ -1,0 +1,117 @@
+"""The files a run writes (--record, --plot, --snapshot, --movie) and its stdout: checked before
+the run, never overwriting an input, and a failure to write is a message and an exit code."""
+
+from __future__ import annotations
+
+import errno
+import io
+import os
+
+import pytest
+
+from mciscript.cli import main
+
+PROGRAM = "servoON\nmovePTPJointRel [0, 0, 0, -10, 0, 0, 0]\nsync\nprint \"done\"\n"
+
+
+def run(tmp_path, *options: str, program: str = PROGRAM, stdout=None) -> tuple[int, str, str]:
+    path = tmp_path / "p.mci"
+    path.write_text(program)
+    out, err = stdout or io.StringIO(), io.StringIO()
+    code = main(["run", "--backend", "kinematic", *options, str(path)], out, err)
+    return code, out.getvalue() if isinstance(out, io.StringIO) else "", err.getvalue()
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--plot", "out.xyz"], "--plot writes .png, .pdf or .svg files; 'out.xyz' has another ending"),
+    (["--plot", "out"], "--plot writes .png, .pdf or .svg files"),
+    (["--plot", ""], "--plot needs a file name"),
+    (["--record", ""], "--record needs a file name"),
+    (["--plot", "missing/x.png"], "cannot write 'missing/x.png': the folder 'missing' does not exist"),
+    (["--record", "."], "cannot write '.': it is a folder"),
+    (["--record", "/proc/x.csv"], "cannot write '/proc/x.csv'"),
+    (["--record", "p.mci"], "--record p.mci would overwrite the program"),
+    (["--record", "same.png", "--plot", "same.png"], "--plot same.png would overwrite the file of --record"),
+])
+def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(tmp_path, monkeypatch, options, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "p.mci").write_text(PROGRAM)
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["run", "--backend", "kinematic", *options, "p.mci"], out, err)
+    assert (code, out.getvalue()) == (2, "")  # nothing ran
+    assert message in err.getvalue()
+    assert (tmp_path / "p.mci").read_text() == PROGRAM
+    assert sorted(os.listdir(tmp_path)) == ["p.mci"]  # and nothing was left behind
+
+
+def test_the_record_would_not_overwrite_the_robot_profile(tmp_path):
+    from pathlib import Path
+
+    import mciscript.backends
+
+    profile = tmp_path / "arm.toml"
+    profile.write_text((Path(mciscript.backends.__file__).parent / "robots" / "panda.toml").read_text())
+    code, _, err = run(tmp_path, "--robot", str(profile), "--record", str(profile))
+    assert code == 2 and "would overwrite the robot profile" in err
+
+
+def test_a_plot_that_fails_at_the_end_keeps_the_record_and_exits_1(tmp_path, monkeypatch):
+    from mciscript import recording
+
+    def full_disk(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(recording, "write_plot", full_disk)
+    record, plot = tmp_path / "r.csv", tmp_path / "r.png"
+    code, out, err = run(tmp_path, "--record", str(record), "--plot", str(plot))
+    assert (code, out) == (1, "done\n")
+    assert f"error: cannot write {plot}: No space left on device" in err
+    rows = record.read_text().splitlines()
+    assert len(rows) > 10 and rows[-1].split(",")[4] == "-145.00000"  # complete, to the end of the move
+
+
+class FullDisk(io.StringIO):
+    def write(self, text):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_a_full_disk_on_stdout_is_a_message_not_an_internal_error(tmp_path):
+    record = tmp_path / "r.csv"
+    code, _, err = run(tmp_path, "--record", str(record), stdout=FullDisk())
+    assert code == 1 and "mci: cannot write the output: No space left on device" in err
+    assert "internal error" not in err
+    last = record.read_text().splitlines()[-1].split(",")
+    assert last[1:8] == last[8:15]  # the arm was brought to rest and the record finished
+
+
+def test_the_repl_writes_the_record_and_plot_of_its_session(tmp_path, monkeypatch):
+    record, plot = tmp_path / "r.csv", tmp_path / "r.png"
+    monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["repl", "--backend", "kinematic", "--record", str(record), "--plot", str(plot)], out, err)
+    assert (code, out.getvalue()) == (0, "done\n"), err.getvalue()
+    assert len(record.read_text().splitlines()) > 10
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_repl_refuses_an_output_it_cannot_write(tmp_path, monkeypatch):
+    monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["repl", "--backend", "kinematic", "--record", str(tmp_path / "no" / "r.csv")], out, err) == 2
+    assert "the folder" in err.getvalue() and out.getvalue() == ""
+
+
+@pytest.mark.parametrize("option", [["--step-budget", "-1"], ["--step-budget", "0"], ["--time-limit", "0"]])
+def test_bounds_must_be_above_zero(tmp_path, option):
+    code, _, err = run(tmp_path, *option)
+    assert code == 2 and "above 0" in err
+
+
+def test_gui_without_a_display_is_refused_cleanly(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    path = tmp_path / "p.mci"
+    path.write_text(PROGRAM)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["run", "--gui", str(path)], out, err) == 4
+    assert "--gui needs a display" in err.getvalue()
