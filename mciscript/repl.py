@@ -601,23 +601,47 @@ def indent_after(text_before_cursor: str) -> int:
 # ---- piped mode ------------------------------------------------------------------------------------
 
 
+# Past this many lines an input with a bracket still open is parsed again only each time its
+# length doubles, so that a long block (a procedure piped in) costs linear time, not quadratic.
+EAGER_LINES = 64
+
+
 def read_inputs(lines: Iterable[str], state_of: Callable[[str], str]) -> Iterator[str]:
     """Group lines into inputs: a statement ends where the parser says it is complete.
 
     An `if` is held until the next line shows whether an `elif` or `else` goes on
-    with it, as in a program file."""
-    buffer, state = "", COMPLETE
+    with it, as in a program file. The parser is asked after every line while the
+    input is short or its brackets balance; inside a long open block, less often
+    (EAGER_LINES): a syntax error there is then reported a few lines later."""
+    buffer, state, depth, count, next_parse = "", COMPLETE, 0, 0, 0
     for line in lines:
         if state == OPEN_IF and not _CONTINUES_IF_RE.match(line):
             yield _chomp(buffer)
-            buffer = ""
+            buffer, depth, count = "", 0, 0
         buffer += line
+        depth += _bracket_change(line)
+        count += 1
+        if depth > 0 and count > EAGER_LINES and count < next_parse:
+            continue  # still open: more lines are needed
         state = state_of(buffer)
+        next_parse = 2 * count
         if state == COMPLETE:
             yield _chomp(buffer)
-            buffer = ""
+            buffer, depth, count = "", 0, 0
     if buffer:
         yield _chomp(buffer)
+
+
+def _bracket_change(line: str) -> int:
+    """Brackets and braces the line opens minus those it closes (strings and comments end
+    with their line, so one line's tokens are enough)."""
+    change = 0
+    for tok in tokenize(Source(SOURCE_NAME, line))[0]:
+        change += _BRACKET_CHANGE.get(tok.kind, 0)
+    return change
+
+
+_BRACKET_CHANGE = {"(": 1, "[": 1, "{": 1, ")": -1, "]": -1, "}": -1}
 
 
 def _chomp(text: str) -> str:

@@ -513,6 +513,26 @@ def test_lines_are_grouped_into_inputs():
     assert inputs == ["a = 1", "def f() {\n  return 1\n}", "if a == 1 {\n}\nelse {\n}", "print a"]
 
 
+def test_a_long_block_is_one_input_and_the_parser_is_asked_rarely_inside_it():
+    calls = []
+
+    def state_of(text):
+        calls.append(text.count("\n"))
+        return _session().input_state(text)
+
+    body = ["    x = 1\n"] * 4000
+    inputs = list(repl.read_inputs(["def f() {\n", *body, "}\n", "print 2\n"], state_of))
+    assert inputs == ["def f() {\n" + "".join(body) + "}", "print 2"]
+    assert len(calls) < 2 * repl.EAGER_LINES + 20  # not once per line (it was quadratic: 60 s for 4000 lines)
+
+
+def test_a_syntax_error_deep_in_a_long_block_is_still_reported_and_the_next_input_runs(monkeypatch):
+    lines = ["def f() {"] + ["    x = 1"] * 300 + ["    y = = 2"] + ["    x = 1"] * 300 + ["}", "print 2"]
+    code, out, err = _repl(monkeypatch, "\n".join(lines) + "\n", "--backend", "kinematic")
+    assert code == 1 and "<stdin>:302:9: error: expected a value after '='" in err
+    assert out.endswith("2\n")
+
+
 def test_completion_fits_the_place():
     def names(before: str) -> list[str]:
         return [name for name, _ in repl.complete(before, {"home", "speed_ratio"}, {"pick": ("p",)})[1]]
