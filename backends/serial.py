@@ -31,12 +31,24 @@ ALARM_LINK = 302
 # Present Current (126, 2 bytes), Present Velocity (128, 4) and Present Position (132, 4): one read.
 FEEDBACK_ADDRESS = 126
 FEEDBACK_LENGTH = 10
+# How far past its range a joint may read at start-up (pushed by hand while limp, say) before the
+# profile's zero or direction is taken to be wrong.
+START_RANGE_MARGIN = 10.0  # degrees
 
 
 class ServoTimeout(Exception):
     def __init__(self, ids: list[int]):
         super().__init__(f"no answer from servo {', '.join(map(str, ids))}")
         self.ids = ids
+
+
+class ServoReplyError(Exception):
+    """A servo answered, but refused the instruction (an error number) or sent too little data."""
+
+    def __init__(self, servo_id: int, problem: str):
+        super().__init__(f"servo {servo_id} {problem}")
+        self.servo_id = servo_id
+        self.problem = problem
 
 
 class Bus:
@@ -94,11 +106,15 @@ class Bus:
 
     def write(self, servo_id: int, name: str, value: int) -> dxl.Packet:
         field = ct.field(name)
-        return self.request(dxl.write(servo_id, field.address, ct.encode(name, value)), [servo_id])[servo_id]
+        reply = self.request(dxl.write(servo_id, field.address, ct.encode(name, value)), [servo_id])[servo_id]
+        _check_accepted(reply, f"{name} = {value}")
+        return reply
 
     def read(self, servo_id: int, name: str) -> int:
         field = ct.field(name)
         reply = self.request(dxl.read(servo_id, field.address, field.size), [servo_id])[servo_id]
+        _check_accepted(reply, f"a read of {name}")
+        _check_length(reply, field.size)
         return ct.decode(name, reply.params)
 
     def sync_write(self, name: str, values: dict[int, int]) -> None:
@@ -118,17 +134,41 @@ class SerialBackend(Backend):
         if not port:
             raise BackendError("--backend serial needs --port (a device such as /dev/ttyUSB0, or a URL such as dxlsim://crane_x7)")
         self.settings = settings
-        self.bus = Bus(_open_port(port, settings.baudrate), settings.timeout, settings.retries)
         self.arm_ids = list(settings.ids)
         self.ids = self.arm_ids + ([settings.gripper_id] if settings.gripper_id is not None else [])
         self._alarms: list[Alarm] = []
         self._torque = False
-        self._check_servos()
-        self._configure()
-        self._joints, self._gripper = self._read_feedback()
-        self._goal_joints, self._goal_gripper = self._joints, self._gripper
+        self.bus = Bus(_open_port(port, settings.baudrate), settings.timeout, settings.retries)
+        try:
+            self._start_up()
+        except BaseException:
+            self._close_port()
+            raise
 
     # ---- start-up -------------------------------------------------------------------------
+
+    def _start_up(self) -> None:
+        """Check and configure the servos and read where the arm is; BackendError when it cannot."""
+        self._check_servos()
+        try:
+            self._configure()
+            self._joints, self._gripper = self._decode_feedback(self.bus.request(self._feedback_request(), self.ids))
+        except ServoTimeout as e:
+            names = ", ".join(self._name(i) for i in e.ids)
+            raise BackendError(f"{names} does not answer at start-up (after {self.settings.retries} retries): "
+                               "check the wiring and the power") from None
+        except ServoReplyError as e:
+            raise BackendError(f"{self._name(e.servo_id)} {e.problem} at start-up: check the profile's [serial] table") from None
+        self._check_joints_in_range(self._joints)
+        self._goal_joints, self._goal_gripper = self._joints, self._gripper
+
+    def _check_joints_in_range(self, joints: tuple[float, ...]) -> None:
+        """A joint reading far outside its range means a wrong zero or direction in the profile:
+        said before anything moves, rather than found at the first motion."""
+        for n, (q, joint) in enumerate(zip(joints, self.profile.joints), start=1):
+            if not joint.lower - START_RANGE_MARGIN <= q <= joint.upper + START_RANGE_MARGIN:
+                raise BackendError(f"J{n} reads {q:.1f} degrees, outside its range {joint.lower:g}..{joint.upper:g}: "
+                                   "check zero and direction in the profile's [serial] table")
 
     def _name(self, servo_id: int) -> str:
         if servo_id in self.arm_ids:
@@ -165,6 +205,9 @@ class SerialBackend(Backend):
                 if mode == 5:
                     bus.write(gripper, "Goal Current", ct.ma_to_current(self.settings.gripper_current, self.settings.gripper_model))
         for servo_id in self.ids:
+            # A watchdog that tripped when the last run ended (the arm held, the host went quiet) keeps the
+            # goals read-only until it is written 0; then its time for this run.
+            bus.write(servo_id, "Bus Watchdog", 0)
             bus.write(servo_id, "Bus Watchdog", ct.bus_watchdog_value(self.settings.watchdog))
 
     # ---- conversions ------------------------------------------------------------------------------
@@ -177,10 +220,24 @@ class SerialBackend(Backend):
         s = self.settings
         return round(s.gripper_closed + (s.gripper_open - s.gripper_closed) * ratio / 100.0)
 
+    def _feedback_request(self) -> dxl.Packet:
+        return dxl.sync_read(FEEDBACK_ADDRESS, FEEDBACK_LENGTH, self.ids)
+
     def _read_feedback(self) -> tuple[tuple[float, ...], float]:
-        replies = self._request(dxl.sync_read(FEEDBACK_ADDRESS, FEEDBACK_LENGTH, self.ids), self.ids)
+        """The arm's position now; the last one known when a servo does not answer (an alarm)."""
+        replies = self._request(self._feedback_request(), self.ids)
         if replies is None:
             return self._joints, self._gripper
+        try:
+            return self._decode_feedback(replies)
+        except ServoReplyError as e:
+            self._raise(ALARM_LINK, f"{self._name(e.servo_id)} {e.problem}")
+            return self._joints, self._gripper
+
+    def _decode_feedback(self, replies: dict[int, dxl.Packet]) -> tuple[tuple[float, ...], float]:
+        for servo_id in self.ids:
+            _check_accepted(replies[servo_id], "the read of its position")
+            _check_length(replies[servo_id], FEEDBACK_LENGTH)
         s = self.settings
         joints = tuple(
             ct.counts_to_degrees(dxl.unpack_s32(replies[i].params, 6), z, d)
@@ -208,7 +265,7 @@ class SerialBackend(Backend):
     def _hardware_alarm(self, servo_id: int) -> None:
         try:
             status = self.bus.read(servo_id, "Hardware Error Status")
-        except ServoTimeout:
+        except (ServoTimeout, ServoReplyError):
             status = 0
         causes = ", ".join(ct.hardware_errors(status)) or "an alert without a hardware error bit"
         self._raise(ALARM_HARDWARE, f"{self._name(servo_id)} reports a hardware error: {causes}")
@@ -264,10 +321,24 @@ class SerialBackend(Backend):
         except BackendError:
             pass
         finally:
-            try:
-                self.bus.port.close()
-            except Exception:
-                pass
+            self._close_port()
+
+    def _close_port(self) -> None:
+        try:
+            self.bus.port.close()
+        except Exception:  # a lost port may fail to close too; there is nothing left to do with it
+            pass
+
+
+def _check_accepted(reply: dxl.Packet, what: str) -> None:
+    """ServoReplyError when the status packet carries an error number (the alert bit alone is not one)."""
+    if reply.error & ~dxl.ALERT_BIT:
+        raise ServoReplyError(reply.id, f"refuses {what} ({dxl.describe_error(reply.error & ~dxl.ALERT_BIT)})")
+
+
+def _check_length(reply: dxl.Packet, length: int) -> None:
+    if len(reply.params) < length:
+        raise ServoReplyError(reply.id, f"sent {len(reply.params)} bytes of data where {length} were asked for")
 
 
 def _open_port(url: str, baudrate: int):

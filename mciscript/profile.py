@@ -7,14 +7,16 @@ a profile shipped in `backends/robots/`; `load_profile("my_arm.toml")` reads
 the user's file. Every problem with a profile raises ProfileError with a
 message for the user that names the file and the key; nothing else escapes.
 
-Only the standard library is used here: `mci check` loads profiles too and
-must start fast.
+Only the standard library is used here (and, for a `[serial]` table, the
+DYNAMIXEL control table, which is pure Python): `mci check` loads profiles too
+and must start fast.
 """
 
 from __future__ import annotations
 
 import difflib
 import importlib.resources
+import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass
@@ -175,6 +177,18 @@ BUILTIN_DEFAULTS: dict[str, Any] = {
 }
 DEFAULT_QUEUE_CAPACITY = 32
 DEFAULT_CONTROL_CYCLE = 0.001
+MIN_CONTROL_CYCLE = 1e-4  # s: each cycle costs host time, so a shorter one makes a run last for ages
+MAX_CONTROL_CYCLE = 1.0  # s
+# The longest a gripper motion from closed to fully open may take: the planner's MAX_MOTION_TIME
+# (mciscript/planner/planner.py), the bound of every other motion.
+MAX_GRIPPER_STROKE_TIME = 600.0  # s
+MIN_GRIPPER_SPEED = 100.0 / MAX_GRIPPER_STROKE_TIME  # % of the opening per second
+MIN_LINEAR_STEP = 0.001  # mm: below it, the sample count of a path overflows
+# [serial]: what the servos' registers can hold, and how long a request may wait.
+MAX_SERVO_ID = 252
+MAX_SERIAL_TIMEOUT = 1.0  # s per request; longer, a servo that is off makes start-up seem hung
+MIN_BUS_WATCHDOG, MAX_BUS_WATCHDOG = 0.02, 2.54  # s: Bus Watchdog counts 20 ms units, 1..127
+ZERO_RANGE = (-4096, 8191)  # counts: within one turn of the servo's position range 0..4095
 
 
 # --- finding and reading the file -------------------------------------------------
@@ -241,6 +255,11 @@ def _read_toml(data: bytes, label: str) -> dict[str, Any]:
         raise ProfileError(f"{label}: not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ProfileError(f"{label}: TOML syntax error: {exc}") from None
+    except ValueError as exc:  # Python reads no decimal integer of more than 4300 digits
+        problem = "it has an integer of more than 4300 digits" if "digits" in str(exc) else str(exc)
+        raise ProfileError(f"{label}: cannot be read: {problem}") from None
+    except RecursionError:
+        raise ProfileError(f"{label}: cannot be read: its arrays or tables are nested too deeply") from None
 
 
 # --- checking the contents ----------------------------------------------------------
@@ -285,9 +304,15 @@ class _Table:
 
     def number(self, key: str, default: Any = _REQUIRED) -> float:
         value = self.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not _is_finite_number(value):
             self.fail(key, f"must be a finite number, got {_toml_repr(value)}")
         return float(value)
+
+    def number_in(self, key: str, low: float, high: float, unit: str, default: Any = _REQUIRED) -> float:
+        value = self.number(key, default)
+        if not low <= value <= high:
+            self.fail(key, f"must be {_num(low)}..{_num(high)} {unit}, got {_num(value)}")
+        return value
 
     def positive(self, key: str, default: Any = _REQUIRED) -> float:
         value = self.number(key, default)
@@ -303,14 +328,23 @@ class _Table:
 
     def numbers(self, key: str, length: int | None = None, default: Any = _REQUIRED) -> tuple[float, ...]:
         value = self.get(key, default)
-        ok = isinstance(value, list) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
-        )
-        if not ok:
+        if not isinstance(value, list) or not all(_is_finite_number(v) for v in value):
             self.fail(key, f"must be a list of finite numbers, got {_toml_repr(value)}")
         if length is not None and len(value) != length:
             self.fail(key, f"must have {length} values, got {len(value)}")
         return tuple(float(v) for v in value)
+
+    def wholes(self, key: str, length: int, low: int, high: int, default: Any = _REQUIRED) -> tuple[int, ...]:
+        value = self.get(key, default)
+        ok = isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        if not ok:
+            self.fail(key, f"must be a list of whole numbers, got {_toml_repr(value)}")
+        if len(value) != length:
+            self.fail(key, f"must have {length} values, got {len(value)}")
+        for n, v in enumerate(value, start=1):
+            if not low <= v <= high:
+                self.fail(key, f"gives J{n} {_toml_repr(v)}; each must be {low}..{high}")
+        return tuple(value)
 
     def texts(self, key: str) -> tuple[str, ...]:
         value = self.get(key)
@@ -388,43 +422,95 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...]) -> tuple[Struc
 
 
 def _read_serial(t: _Table, axes: int) -> SerialSettings:
-    ids = tuple(int(v) for v in t.numbers("ids", axes))
-    for n, servo in enumerate(ids, start=1):
-        if not 0 <= servo <= 252:
-            t.fail("ids", f"gives J{n} the id {servo}; servo ids are 0..252")
+    from mciscript.backends.dynamixel import control_table as ct  # only a [serial] table needs it
+
+    ids = t.wholes("ids", axes, 0, MAX_SERVO_ID)
     if len(set(ids)) != len(ids):
         t.fail("ids", "gives the same id twice")
     models = t.texts("models")
     if len(models) != axes:
         t.fail("models", f"must name {axes} models (one per joint), got {len(models)}")
-    direction = tuple(int(v) for v in t.numbers("direction", axes, [1.0] * axes))
-    if any(d not in (1, -1) for d in direction):
-        t.fail("direction", "must be 1 or -1 for each joint")
-    gripper = t.table("gripper", {})
+    for model in models:
+        _known_model(t, "models", model, ct)
     settings = SerialSettings(
         baudrate=t.whole("baudrate", 9600, 10_500_000),
         ids=ids,
         models=models,
-        zero=tuple(int(v) for v in t.numbers("zero", axes, [2048.0] * axes)),
-        direction=direction,
-        gripper_id=gripper.whole("id", 0, 252) if gripper.has("id") else None,
-        gripper_model=gripper.text("model") if gripper.has("model") else "XM430-W350",
-        gripper_closed=gripper.whole("closed", 0, 4095, 2048),
-        gripper_open=gripper.whole("open", 0, 4095, 2048),
-        gripper_mode=gripper.text("mode") if gripper.has("mode") else "position",
-        gripper_current=gripper.positive("current", 200.0),
-        timeout=t.positive("timeout", 0.02),
+        zero=t.wholes("zero", axes, *ZERO_RANGE, [ct.CENTER_COUNT] * axes),
+        direction=_read_directions(t, axes),
+        **_read_serial_gripper(t.table("gripper", {}), ids, ct),
+        timeout=_read_serial_timeout(t),
         retries=t.whole("retries", 0, 10, 2),
-        watchdog=t.positive("watchdog", 1.0),
+        watchdog=t.number_in("watchdog", MIN_BUS_WATCHDOG, MAX_BUS_WATCHDOG, "s (the Bus Watchdog's range)", 1.0),
         on_exit=t.text("on_exit") if t.has("on_exit") else "hold",
     )
-    gripper.finish()
-    if settings.gripper_mode not in ("position", "current_position"):
-        t.fail("gripper", f"mode must be 'position' or 'current_position', got '{settings.gripper_mode}'")
     if settings.on_exit not in ("hold", "torque_off"):
         t.fail("on_exit", f"must be 'hold' or 'torque_off', got '{settings.on_exit}'")
     t.finish()
     return settings
+
+
+def _read_directions(t: _Table, axes: int) -> tuple[int, ...]:
+    direction = t.get("direction", [1] * axes)
+    ok = isinstance(direction, list) and len(direction) == axes and all(
+        isinstance(d, int) and not isinstance(d, bool) and d in (1, -1) for d in direction
+    )
+    if not ok:
+        t.fail("direction", f"must be {axes} values, each 1 or -1, got {_toml_repr(direction)}")
+    return tuple(direction)
+
+
+def _read_serial_timeout(t: _Table) -> float:
+    timeout = t.positive("timeout", 0.02)
+    if timeout > MAX_SERIAL_TIMEOUT:
+        t.fail("timeout", f"is in seconds and must be at most {_num(MAX_SERIAL_TIMEOUT)}, got {_num(timeout)}")
+    return timeout
+
+
+def _read_serial_gripper(g: _Table, arm_ids: tuple[int, ...], ct) -> dict[str, Any]:
+    """The gripper_* fields of SerialSettings, from [serial.gripper]."""
+    servo_id = g.whole("id", 0, MAX_SERVO_ID) if g.has("id") else None
+    if servo_id in arm_ids:
+        g.fail("id", f"is {servo_id}, the id of J{arm_ids.index(servo_id) + 1}: the gripper needs a servo of its own")
+    model = _known_model(g, "model", g.text("model") if g.has("model") else "XM430-W350", ct)
+    closed = g.whole("closed", 0, 4095, 2048)
+    opened = g.whole("open", 0, 4095, 2048)
+    if servo_id is not None and closed == opened:
+        g.fail("open", f"is {opened}, the same as closed: the gripper could not move")
+    mode = g.text("mode") if g.has("mode") else "position"
+    if mode not in ("position", "current_position"):
+        g.fail("mode", f"must be 'position' or 'current_position', got '{mode}'")
+    if mode == "current_position" and ct.MODELS[model].current_unit_ma is None:
+        g.fail("mode", f"is 'current_position', but the {model} has no current sensing")
+    current = _read_gripper_current(g, ct.MODELS[model])
+    g.finish()
+    return {
+        "gripper_id": servo_id,
+        "gripper_model": model,
+        "gripper_closed": closed,
+        "gripper_open": opened,
+        "gripper_mode": mode,
+        "gripper_current": current,
+    }
+
+
+def _read_gripper_current(g: _Table, model) -> float:
+    """mA: at least one unit of Goal Current, at most the model's largest Current Limit."""
+    current = g.positive("current", 200.0)
+    unit = model.current_unit_ma
+    if unit is None:
+        return current
+    most = model.defaults()["Current Limit"] * unit
+    if not unit <= current <= most:
+        g.fail("current", f"must be {_num(unit)}..{_num(most)} mA (what the {model.name}'s Goal Current can hold), "
+               f"got {_num(current)}")
+    return current
+
+
+def _known_model(t: _Table, key: str, model: str, ct) -> str:
+    if model not in ct.MODELS:
+        t.fail(key, f"names '{model}', which is not a servo model mciscript knows ({', '.join(ct.MODELS)})")
+    return model
 
 
 def _read_scene(t: _Table) -> tuple[dict, ...]:
@@ -438,8 +524,8 @@ def _read_scene(t: _Table) -> tuple[dict, ...]:
 def _read_planner(t: _Table) -> PlannerSettings:
     settings = PlannerSettings(
         min_manipulability=t.positive("min_manipulability", 1e-3),
-        linear_step=t.positive("linear_step", 2.0),
-        gripper_speed=t.positive("gripper_speed", 100.0),
+        linear_step=_read_linear_step(t),
+        gripper_speed=_read_gripper_speed(t),
         tracking_error_limit=t.positive("tracking_error_limit", 5.0),
         tracking_tolerance=t.positive("tracking_tolerance", 0.1),
         tracking_mm_per_degree=t.positive("tracking_mm_per_degree", 10.0),
@@ -448,10 +534,47 @@ def _read_planner(t: _Table) -> PlannerSettings:
     return settings
 
 
+def _read_linear_step(t: _Table) -> float:
+    step = t.positive("linear_step", 2.0)
+    if step < MIN_LINEAR_STEP:
+        t.fail("linear_step", f"is in mm and must be at least {_num(MIN_LINEAR_STEP)}, got {_num(step)}")
+    return step
+
+
+def _read_gripper_speed(t: _Table) -> float:
+    speed = t.positive("gripper_speed", 100.0)
+    if speed < MIN_GRIPPER_SPEED:
+        t.fail("gripper_speed", f"is {_num(speed)} % per second: opening the gripper fully would take more than "
+               f"{_num(MAX_GRIPPER_STROKE_TIME)} s (it must be at least {_num(MIN_GRIPPER_SPEED)})")
+    return speed
+
+
 def _read_urdf(t: _Table) -> UrdfRef:
     urdf = UrdfRef(package=t.text("package"), path=t.text("path"))
+    _check_package(t, urdf.package)
     t.finish()
     return urdf
+
+
+def _check_package(t: _Table, name: str) -> None:
+    """The package is installed and is a package (a folder), found without running any module:
+    find_spec imports only the parents of what it looks for, and each parent was found to be
+    a package first (a module such as `this` or `antigravity` does something when imported)."""
+    parts = name.split(".")
+    if not all(part.isidentifier() for part in parts):
+        t.fail("package", f"must be the name of an installed Python package, such as \"pybullet_data\", got {_toml_repr(name)}")
+    for depth in range(1, len(parts) + 1):
+        prefix = ".".join(parts[:depth])
+        try:
+            spec = importlib.util.find_spec(prefix)
+        except (ImportError, ValueError):  # ValueError: a module in sys.modules without __spec__
+            spec = None
+        except Exception as exc:  # the parent package's __init__ failed
+            t.fail("package", f"names '{name}', which cannot be looked up: {type(exc).__name__}: {exc}")
+        if spec is None:
+            t.fail("package", f"names '{name}', which is not an installed package")
+        if spec.submodule_search_locations is None:
+            t.fail("package", f"names '{name}', but '{prefix}' is a module, not a package (a folder holding the URDF)")
 
 
 def _read_frames(t: _Table) -> dict[str, str]:
@@ -523,8 +646,11 @@ def _read_start(top: _Table, joints: tuple[JointSpec, ...]) -> tuple[float, ...]
 
 def _read_control_cycle(top: _Table) -> float:
     cycle = top.positive("control_cycle", DEFAULT_CONTROL_CYCLE)
-    if cycle > 1.0:
-        top.fail("control_cycle", f"is in seconds and must be at most 1, got {_num(cycle)}")
+    if not MIN_CONTROL_CYCLE <= cycle <= MAX_CONTROL_CYCLE:
+        top.fail(
+            "control_cycle",
+            f"is in seconds and must be {_num(MIN_CONTROL_CYCLE)}..{_num(MAX_CONTROL_CYCLE)}, got {_num(cycle)}",
+        )
     return cycle
 
 
@@ -579,20 +705,46 @@ def _read_transform(t: _Table) -> HgMatrix:
     return HgMatrix.from_xyz_rpy(x, y, z, roll, pitch, yaw)
 
 
+def _is_finite_number(value: Any) -> bool:
+    """A TOML integer or float that is a finite float (an integer of 400 digits is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _num(value: float) -> str:
-    """A number as the language prints it: up to 3 decimals, no trailing zeros."""
+    """A number as the language prints it: up to 3 decimals, no trailing zeros; a number that
+    would print as 0, or with more than 15 digits, in 3 significant digits instead (1e-09)."""
+    if value != 0 and not 0.0005 <= abs(value) < 1e15:
+        return f"{value:.3g}"
     text = f"{value:.3f}".rstrip("0").rstrip(".")
     return "0" if text == "-0" else text
 
 
+MAX_REPR_LENGTH = 60  # characters of a value shown in a message
+
+
 def _toml_repr(value: Any) -> str:
-    """A value as it would be written in TOML, for messages."""
+    """A value as it would be written in TOML, for messages, cut short when it is long."""
+    text = _toml_text(value, depth=0)
+    return text if len(text) <= MAX_REPR_LENGTH else text[: MAX_REPR_LENGTH - 3] + "..."
+
+
+def _toml_text(value: Any, depth: int) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return f'"{value}"'
+        return f'"{value[:MAX_REPR_LENGTH]}"'
     if isinstance(value, dict):
         return "a table"
     if isinstance(value, list):
-        return "[" + ", ".join(_toml_repr(v) for v in value) + "]"
+        if depth >= 2:  # deeper lists only make the message long
+            return "[...]"
+        shown = [_toml_text(v, depth + 1) for v in value[:8]] + (["..."] if len(value) > 8 else [])
+        return "[" + ", ".join(shown) + "]"
+    if isinstance(value, int) and value.bit_length() > 64:  # str() refuses over 4300 digits
+        return f"an integer of {math.floor(value.bit_length() * math.log10(2)) + 1} digits or so"
     return str(value)

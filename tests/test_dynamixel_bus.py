@@ -321,6 +321,14 @@ def test_url_options():
             open_url(url)
 
 
+@pytest.mark.parametrize("option", ["drop=nan", "drop=-1", "drop=inf", "corrupt=1.5", "drop=", "seed=x"])
+def test_url_options_out_of_range_are_refused_with_the_option_named(option):
+    with pytest.raises(serial.SerialException) as info:
+        open_url(f"dxlsim://crane_x7?{option}")
+    name = option.split("=")[0]
+    assert f"{name} must be" in str(info.value)
+
+
 # --- The simulated servo on its own -----------------------------------------------------
 
 

@@ -297,3 +297,132 @@ def test_a_profile_without_gripper(tmp_path):
     path = tmp_path / "nogripper.toml"
     path.write_text(text[:start] + text[end:], encoding="utf-8")
     assert load_profile(str(path)).gripper is None
+
+
+# --- values that would pass a type check but break a run -------------------------------------
+
+HUGE = "1" + "0" * 400  # a TOML integer no float can hold
+
+
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("lower = -166", f"lower = -{HUGE}", "'lower' in [[joints]] entry 1 (J1)"),
+        ("max_velocity = 124.6", f"max_velocity = {HUGE}", "'max_velocity' in [[joints]] entry 1 (J1)"),
+        ("start = [0,", f"start = [{HUGE},", "'start'"),
+        ("control_cycle = 0.001", f"control_cycle = {HUGE}", "'control_cycle'"),
+        ("x = [-855, 855]", f"x = [-855, {HUGE}]", "'defaults.soft_limit_cartesian.x'"),
+    ],
+)
+def test_a_huge_integer_is_refused_with_the_key_named(tmp_path, old, new, key):
+    message = profile_error(variant(tmp_path, old, new))
+    assert f"key {key} must be a finite number" in message or f"key {key} must be a list of finite numbers" in message
+    assert "an integer of 401 digits" in message
+
+
+def test_an_integer_too_long_to_read_is_a_profile_error(tmp_path):
+    message = profile_error(variant(tmp_path, "queue_capacity = 32", "queue_capacity = 1" + "0" * 5000))
+    assert "cannot be read" in message and "digits" in message
+
+
+def test_arrays_nested_too_deeply_are_a_profile_error(tmp_path):
+    message = profile_error(variant(tmp_path, 'model = "Panda"', 'model = "Panda"\ndeep = ' + "[" * 5000 + "]" * 5000))
+    assert "nested too deeply" in message
+
+
+@pytest.mark.parametrize(
+    "package, expected",
+    [
+        ("os.path", "names 'os.path', but 'os' is a module, not a package"),
+        ("json.decoder", "names 'json.decoder', but 'json.decoder' is a module, not a package"),
+        ("..x", 'must be the name of an installed Python package, such as "pybullet_data", got "..x"'),
+        ("this", "names 'this', but 'this' is a module, not a package"),
+        ("no_such_package_here", "names 'no_such_package_here', which is not an installed package"),
+    ],
+)
+def test_the_urdf_package_must_be_an_installed_package(tmp_path, package, expected):
+    message = profile_error(variant(tmp_path, 'package = "pybullet_data"', f'package = "{package}"'))
+    assert f"key 'urdf.package' {expected}" in message
+
+
+def test_the_urdf_package_is_found_without_importing_the_module_named(tmp_path):
+    # `this` prints the Zen of Python when imported; `antigravity` would open a web browser.
+    path = variant(tmp_path, 'package = "pybullet_data"', 'package = "this"')
+    program = tmp_path / "p.mci"
+    program.write_text('servoON\nmovePTPJointRel [0, 0, 0, -10, 0, 0, 0]\nsync\nprint "done"\n')
+    command = [sys.executable, "-m", "mciscript", "run", "--backend", "kinematic", "--robot", str(path), str(program)]
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True)
+    assert "Beautiful is better than ugly" not in result.stdout + result.stderr
+    assert result.returncode == 2, result.stderr
+    assert "key 'urdf.package' names 'this'" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("control_cycle = 0.001", "control_cycle = 1e-9", "key 'control_cycle' is in seconds and must be 0.0001..1, got 1e-09"),
+        (
+            "[defaults]",
+            "[planner]\ngripper_speed = 1e-300\n\n[defaults]",
+            "key 'planner.gripper_speed' is 1e-300 % per second: opening the gripper fully would take more than 600 s",
+        ),
+        ("[defaults]", "[planner]\nlinear_step = 1e-320\n\n[defaults]", "key 'planner.linear_step' is in mm and must be at least 0.001"),
+    ],
+)
+def test_values_that_would_never_end_a_run_are_refused(tmp_path, old, new, expected):
+    assert expected in profile_error(variant(tmp_path, old, new))
+
+
+def test_tiny_numbers_in_messages_are_not_printed_as_0(tmp_path):
+    message = profile_error(variant(tmp_path, "lower = -166", "lower = 1e-300"))
+    assert "key 'start' puts J1 at 0, outside its limits 1e-300..166" in message
+
+
+# --- [serial] ------------------------------------------------------------------------------
+
+CRANE_TOML = REPO / "backends" / "robots" / "crane_x7.toml"
+
+
+def crane_variant(tmp_path: Path, old: str, new: str) -> Path:
+    """A copy of crane_x7.toml (which has a [serial] table) with one piece of text replaced."""
+    text = CRANE_TOML.read_text(encoding="utf-8")
+    assert old in text, f"crane_x7.toml has no {old!r}"
+    path = tmp_path / "crane.toml"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("watchdog = 1.0", "watchdog = 1e9", "key 'serial.watchdog' must be 0.02..2.54 s (the Bus Watchdog's range), got 1000000000"),
+        ("watchdog = 1.0", "watchdog = 1e-9", "key 'serial.watchdog' must be 0.02..2.54 s (the Bus Watchdog's range), got 1e-09"),
+        ("current = 200", "current = 1e12", "key 'serial.gripper.current' must be 2.69..3209.17 mA"),
+        ("current = 200", "current = 1", "key 'serial.gripper.current' must be 2.69..3209.17 mA"),
+        ("id = 9", "id = 2", "key 'serial.gripper.id' is 2, the id of J1: the gripper needs a servo of its own"),
+        ("ids = [2, 3, 4,", "ids = [2.7, 3, 4,", "key 'serial.ids' must be a list of whole numbers, got [2.7, 3, 4,"),
+        ("ids = [2, 3, 4,", "ids = [253, 3, 4,", "key 'serial.ids' gives J1 253; each must be 0..252"),
+        ("direction = [1, 1,", "direction = [1.9, 1,", "key 'serial.direction' must be 7 values, each 1 or -1, got [1.9, 1,"),
+        ("direction = [1, 1,", "direction = [0, 1,", "key 'serial.direction' must be 7 values, each 1 or -1"),
+        ("zero = [2048,", "zero = [1e15,", "key 'serial.zero' must be a list of whole numbers"),
+        ("zero = [2048,", "zero = [1000000000000000,", "key 'serial.zero' gives J1 1000000000000000; each must be -4096..8191"),
+        ("timeout = 0.02", "timeout = 1e300", "key 'serial.timeout' is in seconds and must be at most 1, got 1e+300"),
+        ('model = "XM430-W350"\nmode', 'model = "XM999"\nmode', "key 'serial.gripper.model' names 'XM999', which is not a servo model"),
+        (
+            'model = "XM430-W350"\nmode',
+            'model = "XL430-W250"\nmode',
+            "key 'serial.gripper.mode' is 'current_position', but the XL430-W250 has no current sensing",
+        ),
+        ("open = 3072", "open = 1991", "key 'serial.gripper.open' is 1991, the same as closed: the gripper could not move"),
+    ],
+)
+def test_serial_values_the_servos_cannot_hold_are_refused(tmp_path, old, new, expected):
+    message = profile_error(crane_variant(tmp_path, old, new))
+    assert message.startswith(f"{tmp_path / 'crane.toml'}: ")
+    assert expected in message
+
+
+def test_the_serial_defaults_fit_the_servos():
+    serial = load_profile("crane_x7").serial
+    assert (serial.watchdog, serial.timeout, serial.gripper_current) == (1.0, 0.02, 200.0)
+    assert serial.ids == (2, 3, 4, 5, 6, 7, 8) and serial.gripper_id == 9

@@ -89,9 +89,20 @@ def test_start_up_pings_every_servo_then_holds_the_present_position_before_torqu
     torque_on = next(n for n, v in writes_to(servos, "Torque Enable") if any(v.values()))
     goals = [(n, v) for n, v in writes_to(servos, "Goal Position") if n < torque_on]
     assert goals and goals[-1][1][4] == 2500  # the goal was the present position
-    watchdog = writes_to(servos, "Bus Watchdog")
-    assert watchdog and all(v == 50 for _, d in watchdog for v in d.values())  # 1 s in 20 ms units
+    watchdog = [(i, v) for _, d in writes_to(servos, "Bus Watchdog") for i, v in d.items()]
+    for servo_id in range(2, 10):  # cleared (0), then 1 s in 20 ms units
+        assert [v for i, v in watchdog if i == servo_id] == [0, 50]
     assert servos[9]["Operating Mode"] == 5  # the gripper in current-based position mode
+
+
+def test_a_watchdog_tripped_by_the_last_run_is_cleared_at_start_up(tmp_path, bus):
+    servos, url = bus
+    replace_servo(servos, 4, "XM430-W350", position=2048, **{"Torque Enable": 1})
+    servos[4]["Bus Watchdog"] = -1  # the last run ended holding the arm; the host went quiet
+    code, out, err = run(tmp_path, url, "servoON\nmovePTPJointRel [0, 0, 10, 0, 0, 0, 0]\nsync\n"
+                                        "getFeedbackPosJoint -> q\nprint q[2]\n")
+    assert code == 0, err
+    assert abs(float(out) - 10.0) <= 0.1  # J3 moved: its goals took
 
 
 def test_a_missing_servo_is_a_clear_error_naming_it_and_nothing_is_written(tmp_path, bus):
@@ -195,3 +206,86 @@ def test_scan_lists_every_servo(bus):
 def test_the_serial_backend_needs_a_port_that_opens(tmp_path):
     code, _, err = run(tmp_path, "/dev/no-such-tty", "servoON\n")
     assert code == 4 and "the serial port /dev/no-such-tty would not open" in err
+
+
+def silent_from(monkeypatch, bus, servo_id: int, instruction: int):
+    """The servo stops answering when the first packet with this instruction reaches the bus."""
+    original = bus.receive
+
+    def receive(data):
+        if any(packet.instruction == instruction for packet in dxl_packets(data)):
+            bus[servo_id].silent = True
+        return original(data)
+
+    monkeypatch.setattr(bus, "receive", receive)
+
+
+def dxl_packets(data: bytes):
+    reader = dxl.PacketReader()
+    reader.feed(data)
+    return reader.packets()
+
+
+def closes_of_the_port(monkeypatch) -> list[bool]:
+    from mciscript.backends.dynamixel import protocol_dxlsim
+
+    closed = []
+    original = protocol_dxlsim.Serial.close
+
+    def close(self):
+        closed.append(True)
+        original(self)
+
+    monkeypatch.setattr(protocol_dxlsim.Serial, "close", close)
+    return closed
+
+
+# READ: Torque Enable in the configuration; WRITE: the Bus Watchdog; SYNC_READ: where the arm is.
+@pytest.mark.parametrize("instruction", [dxl.READ, dxl.WRITE, dxl.SYNC_READ], ids=["READ", "WRITE", "SYNC_READ"])
+def test_a_servo_that_stops_answering_during_start_up_is_a_clear_error(tmp_path, bus, monkeypatch, instruction):
+    servos, url = bus
+    silent_from(monkeypatch, servos, 7, instruction)
+    closed = closes_of_the_port(monkeypatch)
+    code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
+    assert code == 4, err
+    assert "servo 7 (J6) does not answer at start-up (after 2 retries)" in err
+    assert "internal error" not in err and out == ""
+    assert closed
+
+
+def test_a_start_up_setting_the_servo_refuses_is_a_clear_error(tmp_path, bus, monkeypatch):
+    servos, url = bus
+    servos[9]["Current Limit"] = 10  # the profile's 200 mA grip is 74 units
+    closed = closes_of_the_port(monkeypatch)
+    code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
+    assert code == 4, err
+    assert "servo 9 (the gripper) refuses Goal Current = 74 (data limit error) at start-up" in err
+    assert out == "" and closed
+
+
+def test_a_joint_that_reads_outside_its_range_at_start_up_stops_before_anything_moves(tmp_path, bus):
+    servos, url = bus
+    replace_servo(servos, 5, "XM430-W350", position=3500)  # J4 (-159..0) would be at +127.6 degrees
+    code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
+    assert code == 4, err
+    assert "J4 reads 127.6 degrees, outside its range -159..0: check zero and direction" in err
+    assert out == ""
+    assert not writes_to(servos, "Torque Enable") and not writes_to(servos, "Goal Position")
+
+
+def test_a_position_reply_without_data_at_start_up_is_a_clear_error(tmp_path, bus, monkeypatch):
+    servos, url = bus
+    original = servos.receive
+
+    def receive(data):
+        replies = original(data)
+        if any(packet.instruction == dxl.SYNC_READ for packet in dxl_packets(data)):
+            answers = [dxl.status(packet.id) if packet.id == 7 else packet for packet in dxl_packets(replies)]
+            replies = b"".join(packet.encode() for packet in answers)
+        return replies
+
+    monkeypatch.setattr(servos, "receive", receive)
+    code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
+    assert code == 4, err
+    assert "servo 7 (J6) sent 0 bytes of data where 10 were asked for at start-up" in err
+    assert out == ""

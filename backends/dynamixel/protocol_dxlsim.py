@@ -15,13 +15,14 @@ replies are waiting to be read when it returns. Options, as a query string:
   Time, and by the timeout of a read that runs short (nothing else can answer,
   so the read returns at once); `port.bus.advance(seconds)` lets more time pass.
 - `drop=P`, `corrupt=P`: every servo drops, or corrupts the CRC of, each reply
-  with probability P; `seed=N` seeds them.
+  with probability P (0..1); `seed=N` (a whole number) seeds them.
 
 Servos answer only at the baud rate they are set to, as on a real line.
 """
 
 from __future__ import annotations
 
+import math
 import time
 import urllib.parse
 
@@ -154,6 +155,11 @@ def _bus_for_url(url: str):
     clock = options.get("clock", "wall")
     if clock not in ("sim", "wall"):
         raise SerialException(f"{url}: clock must be sim or wall")
+    drop, corrupt = _probability(url, options, "drop"), _probability(url, options, "corrupt")
+    try:
+        seed = int(options.get("seed", 0))
+    except ValueError:
+        raise SerialException(f"{url}: seed must be a whole number, got {options['seed'][:20]!r}") from None
     bus = servo_bus.registered_bus(name)
     wall = clock == "wall"
     if bus is None:
@@ -165,11 +171,6 @@ def _bus_for_url(url: str):
         bus.wire_timing = not wall
     else:
         wall = not isinstance(bus.clock, servo_bus.SimClock)
-    try:
-        drop, corrupt = float(options.get("drop", 0)), float(options.get("corrupt", 0))
-        seed = int(options.get("seed", 0))
-    except ValueError as e:
-        raise SerialException(f"{url}: {e}") from None
     for servo in bus.servos.values():
         if "drop" in options:
             servo.drop_probability = drop
@@ -178,3 +179,15 @@ def _bus_for_url(url: str):
         if "seed" in options:
             servo.seed(seed * 1000 + servo.id)
     return bus, wall
+
+
+def _probability(url: str, options: dict[str, str], name: str) -> float:
+    """The option called name as a probability 0..1 (0 when it is not given)."""
+    text = options.get(name, "0")
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 1.0:  # nan fails this too
+        raise SerialException(f"{url}: {name} must be a probability 0..1, got {text[:20]!r}")
+    return value

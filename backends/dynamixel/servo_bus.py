@@ -270,6 +270,8 @@ class SimulatedServo:
     def _check_value(self, name: str, value: int, values: dict) -> int:
         if name in _GOALS and self.watchdog_tripped:
             return p.ERROR_DATA_RANGE
+        if name == "Bus Watchdog" and self.watchdog_tripped and value != 0:
+            return p.ERROR_DATA_RANGE  # the e-Manual's way out of a trip is writing 0; we assume nothing else clears it
         low_high = _RANGES.get(name)
         if low_high and not low_high[0] <= value <= low_high[1]:
             return p.ERROR_DATA_RANGE
