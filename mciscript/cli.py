@@ -434,6 +434,7 @@ def _open_session(options, stderr: TextIO):
     from mciscript.backends.scene import SceneError
     from mciscript.controller import Controller
     from mciscript.controller.clock import SimulatedClock, WallClock
+    from mciscript.planner.planner import Planner
     from mciscript.profile import ProfileError, load_profile
 
     try:
@@ -442,13 +443,18 @@ def _open_session(options, stderr: TextIO):
         raise UsageError(f"mci: {e}") from None
     scene = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
     try:
+        planner = Planner(profile)  # loads the robot model: a broken one is found before anything starts
+    except BackendError as e:
+        stderr.write(f"error: {e}\n")
+        return EXIT_BACKEND
+    try:
         backend = open_backend(options.backend, profile, port=options.port, gui=options.gui, scene=scene)
     except SceneError as e:  # an input file of the user's, like the profile
         raise UsageError(f"mci: {e}") from None
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND
-    controller = Controller(profile, backend)
+    controller = Controller(profile, backend, planner)
     realtime = options.realtime or options.gui or backend.realtime
     clock = WallClock(controller) if realtime else SimulatedClock(controller)
     return controller, clock

@@ -121,6 +121,8 @@ def test_a_run_that_does_not_end_is_a_hang(tmp_path, monkeypatch):
 
 
 def test_long_simulated_waits_are_slow_not_hangs(tmp_path):
+    import mciscript.planner.planner  # noqa: F401  (imported once per process; not part of the run timed here)
+
     with F.Harness(str(tmp_path), timeout=0.3, slow_limit=30.0, time_limit=None) as h:
         outcome = h.run("fuzz.mci", b"wait 300\nwait 300\n")  # about 0.4 s of wall time each
     assert outcome.key is None and outcome.slow

@@ -67,7 +67,8 @@ def _value_error(problem: str | None) -> ReturnId | None:
 class Controller:
     """One arm's MCI controller, built from its robot profile."""
 
-    def __init__(self, profile: RobotProfile, backend: Backend | None = None) -> None:
+    def __init__(self, profile: RobotProfile, backend: Backend | None = None, planner: Planner | None = None) -> None:
+        """planner: one made for this profile beforehand (it loads the robot model), or made when first needed."""
         self.profile = profile
         self.backend = backend if backend is not None else KinematicBackend(profile)
         self._settings = Settings.from_profile(profile)
@@ -82,7 +83,7 @@ class Controller:
         self._queue: deque[ArmMotion | GripperMotion] = deque()  # waiting to start
         self._now = 0.0
         self._cycles_done = 0
-        self._planner: Planner | None = None
+        self._planner: Planner | None = planner
         # Observers (recording, movies): called after every control cycle, and when a motion starts.
         self.cycle_hooks: list = []
         self.motion_hooks: list = []

@@ -15,9 +15,11 @@ seeds, keeping joint limits. structFlag bits are defined by the profile
 
 from __future__ import annotations
 
+import contextlib
 import importlib.resources
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +59,20 @@ def urdf_path(profile: RobotProfile) -> str:
     return path
 
 
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Send what C++ code writes on stderr (fd 2) to /dev/null meanwhile."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
 
@@ -89,7 +105,8 @@ class ArmKinematics:
         self.profile = profile
         path = urdf_path(profile)
         try:
-            full = pin.buildModelFromUrdf(path)
+            with _quiet_stderr():  # urdfdom prints its own parse errors on fd 2; ours says it better
+                full = pin.buildModelFromUrdf(path)
         except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files
             raise ModelError(f"{profile.source}: the URDF {path} could not be read: {e}") from None
         arm_names = [j.urdf_name for j in profile.joints]
@@ -184,7 +201,9 @@ class ArmKinematics:
         q = self._q(joints_deg)
         J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)
         J = J[:, self._free_columns(True)]
-        return float(math.sqrt(max(0.0, np.linalg.det(J @ J.T))))
+        with np.errstate(divide="ignore", invalid="ignore"):  # exactly singular: det is 0, not a warning
+            determinant = float(np.linalg.det(J @ J.T))
+        return math.sqrt(determinant) if determinant > 0.0 else 0.0
 
     # ---- inverse kinematics -------------------------------------------------------------------------
 
