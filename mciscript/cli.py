@@ -441,6 +441,9 @@ def _open_session(options, stderr: TextIO):
         profile = load_profile(options.robot)
     except ProfileError as e:
         raise UsageError(f"mci: {e}") from None
+    if options.backend == "serial" and profile.serial is None:
+        raise UsageError(f"mci: the {profile.name} profile has no [serial] table: it does not say how to drive "
+                         "real servos (the shipped crane_x7 does; see docs/serial.md)")
     scene = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
     try:
         planner = Planner(profile)  # loads the robot model: a broken one is found before anything starts

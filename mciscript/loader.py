@@ -84,6 +84,9 @@ class _Loader:
         if os.path.isdir(path):
             self.errors.append(MciError(f"cannot include '{node.path}': it is a folder ({path})", source, node.start, node.end, STATIC))
             return
+        if os.path.exists(path) and not os.path.isfile(path):  # a FIFO would wait for a writer for ever
+            self.errors.append(MciError(f"cannot include '{node.path}': not a regular file ({path})", source, node.start, node.end, STATIC))
+            return
         try:
             included = read_source(path)
         except ErrorList as e:

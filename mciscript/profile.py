@@ -196,7 +196,7 @@ ZERO_RANGE = (-4096, 8191)  # counts: within one turn of the servo's position ra
 
 def load_profile(name_or_path: str) -> RobotProfile:
     """Load a shipped profile by name (`panda`) or a user's profile by path (`arm.toml`)."""
-    if name_or_path.lower().endswith(".toml"):
+    if name_or_path.lower().endswith(".toml") or "/" in name_or_path:  # a path (/dev/fd/63 from <(...) too)
         return _load_user_file(Path(name_or_path))
     return _load_shipped(name_or_path)
 
@@ -219,7 +219,9 @@ def _load_shipped(name: str) -> RobotProfile:
 
 
 def _load_user_file(path: Path) -> RobotProfile:
-    if not path.is_file():
+    if path.is_dir():
+        raise ProfileError(f"robot profile {path} is a folder, not a .toml file")
+    if not path.exists():
         raise ProfileError(f"robot profile {path} does not exist")
     try:
         data = path.read_bytes()

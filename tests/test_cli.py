@@ -94,7 +94,7 @@ def test_unknown_robot_profile_is_a_usage_error(tmp_path):
 def test_the_serial_backend_needs_a_profile_with_servos_and_a_port(tmp_path):
     path = write(tmp_path, "p.mci", "servoON\n")
     code, _, err = mci("run", "--backend", "serial", "--port", "/dev/null", path)
-    assert code == 4 and "the panda profile has no [serial] table" in err
+    assert code == 2 and "the panda profile has no [serial] table" in err
     code, _, err = mci("run", "--backend", "serial", "--robot", "crane_x7", path)
     assert code == 2 and "--backend serial needs --port" in err
     code, _, err = mci("run", "--backend", "serial", "--robot", "crane_x7", "--port", "", path)
@@ -211,7 +211,7 @@ def test_special_files_are_read_with_a_bound(tmp_path):
     assert code == 2 and "larger than the limit" in err
     path = write(tmp_path, "p.mci", 'include "/dev/zero"\n')
     code, _, err = mci("check", path)
-    assert code == 3 and "larger than the limit" in err
+    assert code == 3 and "cannot include '/dev/zero': not a regular file" in err  # an include must be a file
 
 
 def test_an_include_chain_deeper_than_the_limit_is_a_clean_error(tmp_path):

@@ -188,3 +188,15 @@ def test_an_include_whose_name_holds_a_nul_byte_is_a_located_error(tmp_path):
     out, err = io.StringIO(), io.StringIO()
     assert main(["check", str(path)], out, err) == 3
     assert "p.mci:2:1: error: cannot include '_cycle_b.\\0ci': a file name cannot contain a NUL character" in err.getvalue()
+
+
+def test_an_include_of_a_fifo_is_refused_instead_of_waiting_for_a_writer(tmp_path):
+    os.mkfifo(tmp_path / "pipe.mci")
+    code, _, err = run(tmp_path, 'include "pipe.mci"\n')
+    assert code == 3 and "p.mci:1:1: error: cannot include 'pipe.mci': not a regular file" in err
+
+
+def test_a_robot_profile_that_is_a_folder_is_named_as_one(tmp_path):
+    (tmp_path / "arm.toml").mkdir()
+    code, _, err = run(tmp_path, "servoON\n", "--robot", str(tmp_path / "arm.toml"))
+    assert code == 2 and "is a folder, not a .toml file" in err
