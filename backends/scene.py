@@ -10,13 +10,13 @@ a misspelt `[[boxs]]` is not a scene without boxes.
 from __future__ import annotations
 
 import difflib
-import math
 import os
 import stat
 import tomllib
 from dataclasses import dataclass
 
 from mciscript.backends.base import BackendError
+from mciscript.mcitypes import is_finite_number
 
 _DEFAULT_BOX_MASS = 0.1  # kg
 _DEFAULT_COLOR = (0.9, 0.5, 0.1, 1.0)
@@ -93,13 +93,9 @@ def _number(value, key: str, where: str, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         shown = repr(value) if isinstance(value, str) else str(value)
         raise SceneError(f"{where}: {key} must be a number ({unit}), not {shown}"[:300])
-    try:
-        number = float(value)
-    except OverflowError:  # a TOML integer of hundreds of digits
-        number = math.inf
-    if not math.isfinite(number):
+    if not is_finite_number(value):  # nan, inf, or a TOML integer of hundreds of digits
         raise SceneError(f"{where}: {key} must be a finite number ({unit})")
-    return number
+    return float(value)
 
 
 def _numbers(value, count: int, key: str, where: str, unit: str) -> tuple[float, ...]:

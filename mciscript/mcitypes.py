@@ -13,6 +13,18 @@ import enum
 import math
 from dataclasses import dataclass
 
+
+def is_finite_number(value) -> bool:
+    """An int or float (not a bool) that is a finite real number; an int too large for a
+    float (a TOML integer of 400 digits) is not."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 # Return codes (RETURN_ID.id), JARA IDL constants.
 OK = 0
 NG = -1

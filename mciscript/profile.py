@@ -24,7 +24,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, NoReturn
 
-from mciscript.mcitypes import CartesianSpeed, HgMatrix, LimitValue
+from mciscript.mcitypes import CartesianSpeed, HgMatrix, LimitValue, is_finite_number
 
 ROBOTS_FOLDER = "robots"
 _REQUIRED: Any = object()  # the default of a key that must be present
@@ -306,7 +306,7 @@ class _Table:
 
     def number(self, key: str, default: Any = _REQUIRED) -> float:
         value = self.get(key, default)
-        if not _is_finite_number(value):
+        if not is_finite_number(value):
             self.fail(key, f"must be a finite number, got {_toml_repr(value)}")
         return float(value)
 
@@ -330,7 +330,7 @@ class _Table:
 
     def numbers(self, key: str, length: int | None = None, default: Any = _REQUIRED) -> tuple[float, ...]:
         value = self.get(key, default)
-        if not isinstance(value, list) or not all(_is_finite_number(v) for v in value):
+        if not isinstance(value, list) or not all(is_finite_number(v) for v in value):
             self.fail(key, f"must be a list of finite numbers, got {_toml_repr(value)}")
         if length is not None and len(value) != length:
             self.fail(key, f"must have {length} values, got {len(value)}")
@@ -705,16 +705,6 @@ def _read_transform(t: _Table) -> HgMatrix:
     roll, pitch, yaw = t.numbers("rpy", 3, [0.0, 0.0, 0.0])
     t.finish()
     return HgMatrix.from_xyz_rpy(x, y, z, roll, pitch, yaw)
-
-
-def _is_finite_number(value: Any) -> bool:
-    """A TOML integer or float that is a finite float (an integer of 400 digits is not)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:
-        return False
 
 
 def _num(value: float) -> str:

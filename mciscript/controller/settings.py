@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from mciscript.mcitypes import CarPosWithElbow, CartesianSpeed, FreeElbow, HgMatrix, LimitValue
+from mciscript.mcitypes import CarPosWithElbow, CartesianSpeed, FreeElbow, HgMatrix, LimitValue, is_finite_number
 from mciscript.profile import RobotProfile
 
 ROTATION_TOLERANCE = 1e-6  # HgMatrix.rotation_defect() accepted for a proper rotation
@@ -101,16 +101,6 @@ def fmt_limit(limit: LimitValue, decimals: int = 3) -> str:
     return f"limit({fmt(limit.lower, decimals)}, {fmt(limit.upper, decimals)})"
 
 
-def _is_finite(value: Any) -> bool:
-    """A real number that is neither NaN nor infinite (an int too large for a float is not)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:
-        return False
-
-
 def _joint_name(index: int) -> str:
     return f"J{index + 1}"
 
@@ -119,7 +109,7 @@ def _joint_name(index: int) -> str:
 
 
 def _finite(what: str, value: Any, unit: str = "") -> str | None:
-    if _is_finite(value):
+    if is_finite_number(value):
         return None
     return f"{what} is {fmt(value)}{_unit(unit)}, not a finite number"
 
@@ -157,7 +147,7 @@ def _first(problems: Iterable[str | None]) -> str | None:
 
 
 def _limit(what: str, limit: LimitValue, unit: str) -> str | None:
-    if not (_is_finite(limit.lower) and _is_finite(limit.upper)):
+    if not (is_finite_number(limit.lower) and is_finite_number(limit.upper)):
         return f"{what} is {fmt_limit(limit)}: both bounds must be finite numbers"
     if limit.lower >= limit.upper:
         shown = fmt_limit(limit, decimals_apart(limit.lower, limit.upper))
@@ -178,7 +168,7 @@ def _transform(what: str, m: HgMatrix) -> str | None:
     """A finite HgMatrix whose rotation part is a proper rotation."""
     for i, row in enumerate(m.rows):
         for j, v in enumerate(row):
-            if not _is_finite(v):
+            if not is_finite_number(v):
                 return f"{what} has {fmt(v)} at [{i}][{j}], not a finite number"
     defect = m.rotation_defect()
     if defect <= ROTATION_TOLERANCE:
