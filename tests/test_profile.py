@@ -426,3 +426,20 @@ def test_the_serial_defaults_fit_the_servos():
     serial = load_profile("crane_x7").serial
     assert (serial.watchdog, serial.timeout, serial.gripper_current) == (1.0, 0.02, 200.0)
     assert serial.ids == (2, 3, 4, 5, 6, 7, 8) and serial.gripper_id == 9
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ('tcp = "panda_grasptarget"', 'tcp = "nolink"', "the URDF has no frame 'nolink' (the tool centre point)"),
+    ('flange = "panda_link8"', 'flange = "nolink"', "the URDF has no frame 'nolink' (the flange)"),
+    ('urdf = "panda_joint3"', 'urdf = "nojoint"', "the URDF has no joint 'nojoint'"),
+])
+def test_names_the_urdf_lacks_stop_mci_run_before_the_program_starts(tmp_path, old, new, expected):
+    import io
+
+    from mciscript.cli import main
+
+    program = tmp_path / "p.mci"
+    program.write_text('print "started"\n')
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["run", "--backend", "kinematic", "--robot", str(variant(tmp_path, old, new)), str(program)], out, err)
+    assert (code, out.getvalue()) == (4, "") and expected in err.getvalue()

@@ -123,6 +123,8 @@ class ArmKinematics:
         if not self.model.existFrame(profile.flange_frame):
             raise ModelError(f"{profile.source}: the URDF has no frame '{profile.flange_frame}' (the flange)")
         self.flange = self.model.getFrameId(profile.flange_frame)
+        if not self.model.existFrame(profile.tcp_frame):  # only documentation today, but a wrong name is a wrong profile
+            raise ModelError(f"{profile.source}: the URDF has no frame '{profile.tcp_frame}' (the tool centre point)")
         self.lower = np.radians([j.lower for j in profile.joints])
         self.upper = np.radians([j.upper for j in profile.joints])
         self.redundant = profile.redundant_joint
