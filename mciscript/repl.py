@@ -611,25 +611,55 @@ def read_inputs(lines: Iterable[str], state_of: Callable[[str], str]) -> Iterato
 
     An `if` is held until the next line shows whether an `elif` or `else` goes on
     with it, as in a program file. The parser is asked after every line while the
-    input is short or its brackets balance; inside a long open block, less often
-    (EAGER_LINES): a syntax error there is then reported a few lines later."""
-    buffer, state, depth, count, next_parse = "", COMPLETE, 0, 0, 0
-    for line in lines:
-        if state == OPEN_IF and not _CONTINUES_IF_RE.match(line):
-            yield _chomp(buffer)
-            buffer, depth, count = "", 0, 0
-        buffer += line
-        depth += _bracket_change(line)
-        count += 1
-        if depth > 0 and count > EAGER_LINES and count < next_parse:
-            continue  # still open: more lines are needed
-        state = state_of(buffer)
-        next_parse = 2 * count
+    input is short or its brackets balance; inside a long open block only as the
+    block doubles (EAGER_LINES), and when such a parse finds the input complete (a
+    syntax error inside the block), the line where it became complete is found by
+    bisection and the lines after it are read again as the next inputs: the inputs
+    are the same as when the parser is asked after every line."""
+    source = iter(lines)
+    again: list[str] = []  # lines read past the end of an input, to be read again (last first)
+    held: list[str] = []
+    state, depth, parsed = COMPLETE, 0, 0  # parsed: lines of `held` at the last parse
+    while True:
+        line = again.pop() if again else next(source, None)
+        if line is None:
+            if state != MORE or len(held) == parsed:
+                break
+            count = len(held)  # the end of input, with lines not parsed yet: parse them now
+        else:
+            if state == OPEN_IF and not _CONTINUES_IF_RE.match(line):
+                yield _chomp("".join(held))
+                held, state, depth, parsed = [], COMPLETE, 0, 0
+            held.append(line)
+            depth += _bracket_change(line)
+            count = len(held)
+            if state == MORE and depth > 0 and count > EAGER_LINES and count < 2 * parsed:
+                continue  # still open: more lines are needed
+        new_state = state_of("".join(held))
+        if state == MORE and new_state != MORE and count - parsed > 1:  # it ended somewhere in the skipped lines
+            end = _first_end(held, parsed, count, state_of)
+            again.extend(reversed(held[end:]))
+            del held[end:]
+            new_state = state_of("".join(held))
+            depth = sum(_bracket_change(h) for h in held)
+        state, parsed = new_state, len(held)
         if state == COMPLETE:
-            yield _chomp(buffer)
-            buffer, depth, count = "", 0, 0
-    if buffer:
-        yield _chomp(buffer)
+            yield _chomp("".join(held))
+            held, state, depth, parsed = [], COMPLETE, 0, 0
+    if held:
+        yield _chomp("".join(held))
+
+
+def _first_end(held: list[str], more: int, ended: int, state_of: Callable[[str], str]) -> int:
+    """The number of lines at which the input stops needing more: the first n in (more, ended]
+    whose prefix the parser no longer calls MORE, by bisection (the prefix of `more` lines is MORE)."""
+    while ended - more > 1:
+        middle = (more + ended) // 2
+        if state_of("".join(held[:middle])) == MORE:
+            more = middle
+        else:
+            ended = middle
+    return ended
 
 
 def _bracket_change(line: str) -> int:

@@ -526,6 +526,43 @@ def test_a_long_block_is_one_input_and_the_parser_is_asked_rarely_inside_it():
     assert len(calls) < 2 * repl.EAGER_LINES + 20  # not once per line (it was quadratic: 60 s for 4000 lines)
 
 
+def test_reading_long_blocks_sparingly_groups_lines_exactly_as_parsing_every_line(monkeypatch):
+    import random
+    from pathlib import Path
+
+    state_of = _session().input_state
+    programs = sorted((Path(__file__).parent.parent / "programs").rglob("*.mci"))
+    rng = random.Random(7)
+    for path in programs:
+        lines = path.read_text().splitlines(keepends=True)
+        for variant in range(3):  # as written, and with lines dropped or repeated (syntax errors in blocks)
+            mutated = list(lines)
+            for _ in range(variant * 2):
+                if mutated:
+                    i = rng.randrange(len(mutated))
+                    mutated.insert(i, mutated[i]) if rng.random() < 0.5 else mutated.pop(i)
+            monkeypatch.setattr(repl, "EAGER_LINES", 10**9)
+            every_line = list(repl.read_inputs(mutated, state_of))
+            monkeypatch.setattr(repl, "EAGER_LINES", 2)  # skip as much as possible
+            sparing = list(repl.read_inputs(mutated, state_of))
+            assert sparing == every_line, (path.name, variant)
+
+
+def test_a_long_if_keeps_its_else(monkeypatch):
+    lines = ["c = true", "if c {"] + [f'    print "then {i}"' for i in range(70)] + ["}", "else {", '    print "else"', "}", 'print "after"']
+    code, out, err = _repl(monkeypatch, "\n".join(lines) + "\n", "--backend", "kinematic")
+    assert code == 0, err
+    assert out.splitlines()[-2:] == ["then 69", "after"]
+
+
+def test_statements_after_a_broken_long_block_still_run(monkeypatch):
+    lines = ["def p() {"] + [f"    a{i} = {i}" for i in range(100)] + ["    x = max(1", "    y = 2", "}"] \
+        + [f'print "after {i}"' for i in range(3)]
+    code, out, err = _repl(monkeypatch, "\n".join(lines) + "\n", "--backend", "kinematic")
+    assert code == 1 and "<stdin>:103:5: error" in err
+    assert out.splitlines()[-3:] == ["after 0", "after 1", "after 2"]
+
+
 def test_a_syntax_error_deep_in_a_long_block_is_still_reported_and_the_next_input_runs(monkeypatch):
     lines = ["def f() {"] + ["    x = 1"] * 300 + ["    y = = 2"] + ["    x = 1"] * 300 + ["}", "print 2"]
     code, out, err = _repl(monkeypatch, "\n".join(lines) + "\n", "--backend", "kinematic")
