@@ -53,6 +53,10 @@ def read_scene(path: str) -> tuple[Box, ...]:
         raise SceneError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x})") from None
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: not a valid TOML file: {e}") from None
+    except ValueError:  # Python reads no decimal integer of more than 4300 digits
+        raise SceneError(f"{path}: cannot be read: it has an integer of more than 4300 digits") from None
+    except RecursionError:
+        raise SceneError(f"{path}: cannot be read: its arrays or tables are nested too deeply") from None
     _refuse_unknown(data, ("boxes",), path)
     return parse_boxes(data.get("boxes", []), path)
 

@@ -236,7 +236,9 @@ def _check_outputs(options, program: str | None) -> None:
     """Every output option can be written, and none would overwrite an input or another output."""
     from mciscript.output_paths import OutputPathError, check_output_paths
 
-    profile = options.robot if options.robot.endswith(".toml") else None
+    from mciscript.profile import is_profile_path
+
+    profile = options.robot if is_profile_path(options.robot) else None
     scene = getattr(options, "scene", None) or _scene_beside(program, options.backend)
     try:
         check_output_paths(options, [program, profile, scene])
@@ -280,8 +282,10 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         try:
             stdout.flush()
         finally:  # a full disk must not cost the record and the pictures
-            outputs.finish(program.source.name, stderr)
-            controller.backend.close()
+            try:
+                outputs.finish(program.source.name, stderr)
+            finally:
+                controller.backend.close()
 
 
 class _Outputs:
@@ -556,8 +560,12 @@ def cmd_repl(options, stdout: TextIO, stderr: TextIO) -> int:
     outputs = _Outputs(controller, options)
     try:
         code = run_repl(controller, clock, options, stdin, stdout, stderr, on_call=outputs.on_call)
-    finally:
-        outputs.finish("mci repl", stderr)
+    finally:  # also after a broken pipe: the arm is never left moving, and the backend closes as at the end of a run
+        _stop_arm(controller, clock)
+        try:
+            outputs.finish("mci repl", stderr)
+        finally:
+            controller.backend.close()
     return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
 
 

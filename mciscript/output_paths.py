@@ -63,8 +63,12 @@ def _either(extensions: tuple[str, ...]) -> str:
 
 def _try_writing(path: str) -> None:
     """Open the file for appending (and remove it again if this made it): the one test that also
-    catches read-only file systems, /proc, and permissions that os.access misjudges for root."""
-    existed = os.path.exists(path)
+    catches read-only file systems, /proc, and permissions that os.access misjudges for root.
+    A FIFO, a device or a symbolic link to nothing is left alone: opening a FIFO to test it would
+    end its reader, and a probe through a dangling link would create its target."""
+    existed = os.path.lexists(path)
+    if existed and not os.path.isfile(path):  # isfile follows links: False for a dangling one
+        return
     try:
         with open(path, "ab"):
             pass

@@ -196,9 +196,14 @@ ZERO_RANGE = (-4096, 8191)  # counts: within one turn of the servo's position ra
 
 def load_profile(name_or_path: str) -> RobotProfile:
     """Load a shipped profile by name (`panda`) or a user's profile by path (`arm.toml`)."""
-    if name_or_path.lower().endswith(".toml") or "/" in name_or_path:  # a path (/dev/fd/63 from <(...) too)
+    if is_profile_path(name_or_path):
         return _load_user_file(Path(name_or_path))
     return _load_shipped(name_or_path)
+
+
+def is_profile_path(name_or_path: str) -> bool:
+    """Whether --robot names a file (`arm.toml`, `./arm.cfg`, /dev/fd/63 from <(...)) rather than a shipped robot."""
+    return name_or_path.lower().endswith(".toml") or "/" in name_or_path
 
 
 def shipped_profile_names() -> list[str]:

@@ -176,10 +176,9 @@ class Movie:
         if controller.now + 1e-9 >= self._next:
             self.frames.append(self._frame())
             self._next += self.period
-            if len(self.frames) >= MAX_MOVIE_FRAMES:
+            if len(self.frames) >= MAX_MOVIE_FRAMES:  # the next frame is due at an even multiple: _next stays
                 del self.frames[1::2]
                 self.period *= 2
-                self._next = controller.now + self.period
 
     def _frame(self):
         from PIL import Image

@@ -125,6 +125,17 @@ def test_an_error_right_at_the_time_limit_still_brings_the_arm_to_rest(tmp_path)
     assert final[0] > 0.5 and final[1:8] == final[8:15]  # it braked past the limit, to rest
 
 
+def test_reaching_the_time_limit_exactly_is_not_an_error(tmp_path):
+    program = _LONG_MOVE + 'sync\nprint "synced"\n'
+    code, out, _ = run(tmp_path, program, "--trace")
+    end = float(out.splitlines()[-2].split("]")[0].strip("[ "))  # "[  0.782] L3 sync -> OK"
+    assert run(tmp_path, program, "--time-limit", f"{end:.3f}")[:2] == (0, "synced\n")
+    assert run(tmp_path, _LONG_MOVE, "--time-limit", f"{end:.3f}")[0] == 0  # the end of the program too
+    assert run(tmp_path, program, "--time-limit", f"{end - 0.001:.3f}")[0] == 1
+    for waits in ("wait 0.7\nwait 0.3\n", "wait 0.3\nwait 0.7\n"):
+        assert run(tmp_path, waits + "print 1\n", "--time-limit", "1")[:2] == (0, "1\n")
+
+
 def test_a_program_within_its_time_limit_is_not_touched(tmp_path):
     code, out, err = run(tmp_path, _LONG_MOVE + "sync\nwait 2\nprint \"done\"\n", "--time-limit", "30")
     assert (code, out) == (0, "done\n"), err

@@ -115,3 +115,55 @@ def test_gui_without_a_display_is_refused_cleanly(tmp_path, monkeypatch):
     out, err = io.StringIO(), io.StringIO()
     assert main(["run", "--gui", str(path)], out, err) == 4
     assert "--gui needs a display" in err.getvalue()
+
+
+def test_a_run_with_stderr_closed_still_runs(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "p.mci"
+    path.write_text('print "hi"\n')
+    done = subprocess.run(f'"{sys.executable}" -m mciscript run --backend kinematic "{path}" 2>&-', shell=True,
+                          capture_output=True, text=True, timeout=120)
+    assert (done.returncode, done.stdout) == (0, "hi\n")
+
+
+def test_a_record_into_a_fifo_streams_to_its_reader(tmp_path):
+    import subprocess
+
+    fifo = tmp_path / "record.fifo"
+    os.mkfifo(fifo)
+    reader = subprocess.Popen(["cat", str(fifo)], stdout=subprocess.PIPE, text=True)
+    code, out, err = run(tmp_path, "--record", str(fifo))
+    received = reader.communicate(timeout=60)[0]
+    assert (code, out) == (0, "done\n"), err
+    assert received.startswith("time_s,") and len(received.splitlines()) > 10
+
+
+def test_a_record_through_a_dangling_link_creates_its_target_and_keeps_the_link(tmp_path):
+    link = tmp_path / "link.csv"
+    link.symlink_to(tmp_path / "target.csv")
+    code, _, err = run(tmp_path, "--record", str(link))
+    assert code == 0, err
+    assert link.is_symlink() and (tmp_path / "target.csv").read_text().startswith("time_s,")
+
+
+def test_an_output_would_not_overwrite_a_profile_named_otherwise(tmp_path):
+    from pathlib import Path
+
+    import mciscript.backends
+
+    profile = tmp_path / "arm.TOML"
+    profile.write_text((Path(mciscript.backends.__file__).parent / "robots" / "panda.toml").read_text())
+    code, _, err = run(tmp_path, "--robot", str(profile), "--record", str(profile))
+    assert code == 2 and "would overwrite the robot profile" in err
+
+
+def test_the_repl_closes_its_backend_at_the_end(tmp_path, monkeypatch):
+    from mciscript.backends.kinematic import KinematicBackend
+
+    closed = []
+    monkeypatch.setattr(KinematicBackend, "close", lambda self: closed.append(True))
+    monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
+    assert main(["repl", "--backend", "kinematic"], io.StringIO(), io.StringIO()) == 0
+    assert closed == [True]  # on a serial arm this applies the profile's on_exit

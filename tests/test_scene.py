@@ -47,6 +47,8 @@ BOX = "[[boxes]]\nsize = [40, 40, 40]\nposition = [500, 0, 20]\n"
     (BOX + "name = {a = 1}\n", "box 1: name must be a string"),
     ("[[boxes]\n", "not a valid TOML file"),
     (b"\xff\xfe[[boxes]]\n", "not UTF-8 text (byte 0xff)"),
+    (BOX + "mass = 1" + "1" * 5000 + "\n", "it has an integer of more than 4300 digits"),
+    ("x = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply"),
 ])
 def test_a_bad_scene_is_refused_naming_the_box_and_the_key(tmp_path, text, message):
     path = scene(tmp_path, text)

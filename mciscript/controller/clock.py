@@ -6,10 +6,12 @@ program gives the same output every time; `WallClock` paces it to the wall
 clock (`--realtime`, `--gui`, the serial backend). Both have the same methods:
 `now()`, `wait(seconds)`, `sync(timeout)` and `drain()`.
 
-A clock may have a time limit (`mci run --time-limit`): when the program's
-time passes it, the clock raises TimeLimitReached once (the caller stops the
-arm and reports where the program was), then lets time pass freely again so
-that the arm can brake to rest.
+A clock may have a time limit (`mci run --time-limit`): when time would have
+to pass beyond it (a `wait` that ends later, a `sync` or the end of a program
+with the arm still moving at the limit), the clock raises TimeLimitReached
+once (the caller stops the arm and reports where the program was), then lets
+time pass freely again so that the arm can brake to rest. Reaching the limit
+exactly is not an error.
 """
 
 from __future__ import annotations
@@ -95,7 +97,8 @@ class Clock:
                     return _timed_out(timeout)
                 step = min(step, remaining)
             self._pass_time(self._left_before_limit(step))
-            self._check_time_limit()
+            if not self.controller.is_idle():
+                self._check_time_limit()
         alarms = self.controller.getActiveAlarm()[1]
         if alarms:  # the queue is empty because an alarm stopped the arm, not because it arrived
             return ReturnId(STATUS_ERR, f"an alarm is active ({alarms[0].description}): call clearAlarms first")
@@ -105,7 +108,8 @@ class Clock:
         """The end of a program: let the queued motion finish; return at once while paused."""
         while not self.controller.is_idle() and not self.controller.is_paused():
             self._pass_time(self._left_before_limit(self._step()))
-            self._check_time_limit()
+            if not self.controller.is_idle():
+                self._check_time_limit()
 
 
 class SimulatedClock(Clock):
@@ -122,7 +126,7 @@ class SimulatedClock(Clock):
         _check_duration(seconds)
         left = self._left_before_limit(seconds)
         self.controller.advance(left)
-        if left < seconds:
+        if seconds - left > _TIME_EPSILON:
             self._check_time_limit()
 
     def _pass_time(self, seconds: float) -> None:
@@ -160,12 +164,14 @@ class WallClock(Clock):
     def wait(self, seconds: float) -> None:
         """Let `seconds` pass on the controller, no faster than the wall (ValueError if negative or not finite)."""
         _check_duration(seconds)
-        target = self.controller.now + self._left_before_limit(seconds)
-        self._catch_up(limit=target - self.controller.now)
+        left = self._left_before_limit(seconds)
+        target = self.controller.now + left
+        self._catch_up(limit=left)
         while (remaining := target - self.controller.now) > _TIME_EPSILON:
             self._sleep(min(remaining, WALL_STEP))
             self._catch_up(limit=target - self.controller.now)
-        self._check_time_limit()
+        if seconds - left > _TIME_EPSILON:
+            self._check_time_limit()
 
     def _pass_time(self, seconds: float) -> None:
         self._sleep(seconds)

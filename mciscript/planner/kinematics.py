@@ -61,9 +61,15 @@ def urdf_path(profile: RobotProfile) -> str:
 
 @contextlib.contextmanager
 def _quiet_stderr():
-    """Send what C++ code writes on stderr (fd 2) to /dev/null meanwhile."""
-    sys.stderr.flush()
-    saved = os.dup(2)
+    """Send what C++ code writes on stderr (fd 2) to /dev/null meanwhile (nothing to do when
+    the shell closed it: `2>&-`)."""
+    if sys.stderr is not None:
+        sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 2)
