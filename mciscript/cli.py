@@ -200,6 +200,7 @@ def _silence_stdout() -> None:
 
 def cmd_run(options, stdout: TextIO, stderr: TextIO) -> int:
     from mciscript.checker import analyse
+    from mciscript.loader import included_files
 
     unavailable = _unavailable_options(options)
     if unavailable:
@@ -211,7 +212,7 @@ def cmd_run(options, stdout: TextIO, stderr: TextIO) -> int:
     program, resolution, errors = analyse(source, os.path.dirname(options.file) or ".")
     if errors:
         return _report(errors, stderr)
-    _check_outputs(options, options.file)
+    _check_outputs(options, options.file, included_files(program))
     session = _open_session(options, stderr)
     if isinstance(session, int):
         return session
@@ -232,7 +233,7 @@ def _execute(program, resolution, controller, clock, options, stdout: TextIO, st
     return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
 
 
-def _check_outputs(options, program: str | None) -> None:
+def _check_outputs(options, program: str | None, included: list[str] = ()) -> None:
     """Every output option can be written, and none would overwrite an input or another output."""
     from mciscript.output_paths import OutputPathError, check_output_paths
 
@@ -241,7 +242,7 @@ def _check_outputs(options, program: str | None) -> None:
     profile = options.robot if is_profile_path(options.robot) else None
     scene = getattr(options, "scene", None) or _scene_beside(program, options.backend)
     try:
-        check_output_paths(options, [program, profile, scene])
+        check_output_paths(options, [program, profile, scene, *included])
     except OutputPathError as e:
         raise UsageError(str(e)) from None
 

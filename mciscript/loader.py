@@ -100,6 +100,20 @@ class _Loader:
         self.parsed[key] = node.program
 
 
+def included_files(program: ast.Program) -> list[str]:
+    """The paths of every file the program includes, directly or not (each once)."""
+    found: dict[str, None] = {}
+
+    def walk(p: ast.Program) -> None:
+        for node in _includes(p.body):
+            if node.program is not None and node.program.source.name not in found:
+                found[node.program.source.name] = None
+                walk(node.program)
+
+    walk(program)
+    return list(found)
+
+
 def _includes(body: list[ast.Node]):
     """The include statements at the top level of a file (the checker refuses them elsewhere)."""
     return [node for node in body if type(node) is ast.Include]

@@ -3,8 +3,8 @@
 A record, plot, snapshot or movie that cannot be written is found out after a
 program has moved the arm for minutes, unless it is checked first: each
 output must have a file name the writer understands, a folder that exists,
-and must not be a folder, the program, the robot profile, the scene, or
-another output of the same run (which would overwrite it).
+and must not be a folder, the program or a file it includes, the robot
+profile, the scene, or another output of the same run (which would overwrite it).
 """
 
 from __future__ import annotations
@@ -40,8 +40,11 @@ def check_output_paths(options, inputs: list[str]) -> None:
 
 
 def _named_inputs(inputs: list[str]):
+    """(what, path) of the inputs: the program, the robot profile and the scene, then included files."""
     names = ("program", "robot profile", "scene")
-    return [(name, path) for name, path in zip(names, inputs) if path]
+    named = [(names[i] if i < len(names) else "included file " + os.path.basename(path), path)
+             for i, path in enumerate(inputs)]
+    return [(name, path) for name, path in named if path]
 
 
 def _check_one(flag: str, path: str, extensions: tuple[str, ...] | None) -> None:

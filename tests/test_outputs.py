@@ -167,3 +167,10 @@ def test_the_repl_closes_its_backend_at_the_end(tmp_path, monkeypatch):
     monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
     assert main(["repl", "--backend", "kinematic"], io.StringIO(), io.StringIO()) == 0
     assert closed == [True]  # on a serial arm this applies the profile's on_exit
+
+
+def test_an_output_would_not_overwrite_an_included_file(tmp_path):
+    (tmp_path / "_lib.mci").write_text("x = 1\n")
+    code, _, err = run(tmp_path, "--record", str(tmp_path / "_lib.mci"), program='include "_lib.mci"\nprint x\n')
+    assert code == 2 and "would overwrite the included file _lib.mci" in err
+    assert (tmp_path / "_lib.mci").read_text() == "x = 1\n"
