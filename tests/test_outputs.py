@@ -44,12 +44,13 @@ def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(tmp_pa
     assert sorted(os.listdir(tmp_path)) == ["p.mci"]  # and nothing was left behind
 
 
-def test_the_record_would_not_overwrite_the_robot_profile(tmp_path):
+@pytest.mark.parametrize("name", ["arm.toml", "arm.TOML", "arm.cfg"])  # --robot takes any path with a /
+def test_the_record_would_not_overwrite_the_robot_profile(tmp_path, name):
     from pathlib import Path
 
     import mciscript.backends
 
-    profile = tmp_path / "arm.toml"
+    profile = tmp_path / name
     profile.write_text((Path(mciscript.backends.__file__).parent / "robots" / "panda.toml").read_text())
     code, _, err = run(tmp_path, "--robot", str(profile), "--record", str(profile))
     assert code == 2 and "would overwrite the robot profile" in err
@@ -146,17 +147,6 @@ def test_a_record_through_a_dangling_link_creates_its_target_and_keeps_the_link(
     code, _, err = run(tmp_path, "--record", str(link))
     assert code == 0, err
     assert link.is_symlink() and (tmp_path / "target.csv").read_text().startswith("time_s,")
-
-
-def test_an_output_would_not_overwrite_a_profile_named_otherwise(tmp_path):
-    from pathlib import Path
-
-    import mciscript.backends
-
-    profile = tmp_path / "arm.TOML"
-    profile.write_text((Path(mciscript.backends.__file__).parent / "robots" / "panda.toml").read_text())
-    code, _, err = run(tmp_path, "--robot", str(profile), "--record", str(profile))
-    assert code == 2 and "would overwrite the robot profile" in err
 
 
 def test_the_repl_closes_its_backend_at_the_end(tmp_path, monkeypatch):
