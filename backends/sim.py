@@ -19,13 +19,13 @@ nothing may touch.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 
 from mciscript.backends.base import Backend, BackendError
 from mciscript.backends.scene import Box, SceneError, parse_boxes, read_scene
 from mciscript.mcitypes import Alarm, AlarmType
+from mciscript.quiet import quiet
 
 ALARM_COLLISION = 200
 _RADIANS = math.pi / 180.0
@@ -35,47 +35,15 @@ _DEGREES = 180.0 / math.pi
 _GRIP_FRICTION = 1.5
 
 
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Send what C code prints on stdout (fd 1) to /dev/null meanwhile."""
-    import ctypes
-    import sys
-
-    sys.stdout.flush()
-    libc = ctypes.CDLL(None)
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            yield
-            libc.fflush(None)
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 def _import_pybullet():
     """pybullet, imported without the build-time line it prints on stderr (fd 2) at import."""
     import sys
 
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 2)
-            import pybullet
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+    with quiet(2):
+        import pybullet
     return pybullet
-
-
-def _triple(value) -> tuple[float, float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise ValueError
-    return tuple(float(v) for v in value)  # type: ignore[return-value]
 
 
 class SimBackend(Backend):
@@ -96,7 +64,7 @@ class SimBackend(Backend):
             raise BackendError("--gui needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set "
                                "(run headless without --gui, or under xvfb-run)")
         try:
-            with _quiet_stdout():  # the GUI prints its OpenGL set-up on stdout, into the program's output
+            with quiet(1):  # the GUI prints its OpenGL set-up on stdout, into the program's output
                 self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         except pybullet.error as e:
             raise BackendError(f"the simulator would not start: {e}") from None
@@ -314,7 +282,7 @@ class SimBackend(Backend):
 
     def close(self) -> None:
         try:
-            with _quiet_stdout():
+            with quiet(1):
                 self.p.disconnect(physicsClientId=self.client)
         except self.p.error:
             pass

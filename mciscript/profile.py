@@ -187,7 +187,6 @@ MIN_LINEAR_STEP = 0.001  # mm: below it, the sample count of a path overflows
 # [serial]: what the servos' registers can hold, and how long a request may wait.
 MAX_SERVO_ID = 252
 MAX_SERIAL_TIMEOUT = 1.0  # s per request; longer, a servo that is off makes start-up seem hung
-MIN_BUS_WATCHDOG, MAX_BUS_WATCHDOG = 0.02, 2.54  # s: Bus Watchdog counts 20 ms units, 1..127
 ZERO_RANGE = (-4096, 8191)  # counts: within one turn of the servo's position range 0..4095
 
 
@@ -448,7 +447,7 @@ def _read_serial(t: _Table, axes: int) -> SerialSettings:
         **_read_serial_gripper(t.table("gripper", {}), ids, ct),
         timeout=_read_serial_timeout(t),
         retries=t.whole("retries", 0, 10, 2),
-        watchdog=t.number_in("watchdog", MIN_BUS_WATCHDOG, MAX_BUS_WATCHDOG, "s (the Bus Watchdog's range)", 1.0),
+        watchdog=t.number_in("watchdog", *ct.BUS_WATCHDOG_RANGE_S, "s (the Bus Watchdog's range)", 1.0),
         on_exit=t.text("on_exit") if t.has("on_exit") else "hold",
     )
     if settings.on_exit not in ("hold", "torque_off"):

@@ -14,15 +14,13 @@ import csv
 from dataclasses import dataclass, field
 from typing import TextIO
 
+from mciscript.commands import COMMANDS
 from mciscript.mcitypes import OK
 
 DECIMATION = 10  # control cycles per recorded row
 MOVIE_FRAME_PERIOD = 0.1  # s of simulated time between frames of --movie
 MAX_MOVIE_FRAMES = 1200  # then every other frame goes, and the period doubles (see Movie)
-MOTION_COMMANDS = {
-    "movePTPJointAbs", "movePTPJointRel", "movePTPCartesianAbs", "movePTPCartesianRel",
-    "moveLinearCartesianAbs", "moveLinearCartesianRel", "openGripper", "closeGripper", "moveGripper",
-}
+MOTION_COMMANDS = frozenset(name for name, command in COMMANDS.items() if command.is_motion)  # queued ones
 
 
 @dataclass

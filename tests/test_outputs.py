@@ -118,13 +118,14 @@ def test_gui_without_a_display_is_refused_cleanly(tmp_path, monkeypatch):
     assert "--gui needs a display" in err.getvalue()
 
 
-def test_a_run_with_stderr_closed_still_runs(tmp_path):
+@pytest.mark.parametrize("backend", ["kinematic", "sim"])  # the model load and PyBullet's import silence fd 2
+def test_a_run_with_stderr_closed_still_runs(tmp_path, backend):
     import subprocess
     import sys
 
     path = tmp_path / "p.mci"
     path.write_text('print "hi"\n')
-    done = subprocess.run(f'"{sys.executable}" -m mciscript run --backend kinematic "{path}" 2>&-', shell=True,
+    done = subprocess.run(f'"{sys.executable}" -m mciscript run --backend {backend} "{path}" 2>&-', shell=True,
                           capture_output=True, text=True, timeout=120)
     assert (done.returncode, done.stdout) == (0, "hi\n")
 

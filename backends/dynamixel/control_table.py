@@ -321,6 +321,9 @@ CENTER_COUNT = 2048  # 180 deg on the horn; 0 deg of a joint in RT's and ROBOTIS
 RPM_PER_VELOCITY_UNIT = 0.229  # Goal/Present Velocity, Velocity Limit, Profile Velocity (velocity-based)
 RPM2_PER_ACCELERATION_UNIT = 214.577  # Profile Acceleration (velocity-based), rev/min^2
 BUS_WATCHDOG_UNIT_S = 0.020
+BUS_WATCHDOG_MAX_UNITS = 127
+# The timeouts the Bus Watchdog can hold, in seconds.
+BUS_WATCHDOG_RANGE_S = (BUS_WATCHDOG_UNIT_S, BUS_WATCHDOG_MAX_UNITS * BUS_WATCHDOG_UNIT_S)
 RETURN_DELAY_UNIT_S = 2e-6
 VOLTAGE_UNIT_V = 0.1
 PWM_UNIT_PERCENT = 0.113
@@ -364,6 +367,7 @@ def ma_to_current(ma: float, model: str | Model = "XM430-W350") -> int:
 def bus_watchdog_value(seconds: float) -> int:
     """The Bus Watchdog (98) value for a timeout of seconds (20 ms units, 1..127)."""
     value = round(seconds / BUS_WATCHDOG_UNIT_S)
-    if not 1 <= value <= 127:
-        raise ValueError(f"a bus watchdog of {seconds} s is outside 0.02..2.54 s")
+    if not 1 <= value <= BUS_WATCHDOG_MAX_UNITS:
+        low, high = BUS_WATCHDOG_RANGE_S
+        raise ValueError(f"a bus watchdog of {seconds} s is outside {low:g}..{high:g} s")
     return value

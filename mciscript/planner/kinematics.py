@@ -15,11 +15,9 @@ seeds, keeping joint limits. structFlag bits are defined by the profile
 
 from __future__ import annotations
 
-import contextlib
 import importlib.resources
 import math
 import os
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +27,7 @@ from eigenpy import LLT  # Pinocchio's own linear algebra: 4x faster than numpy'
 from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.profile import RobotProfile, StructFlagBit
+from mciscript.quiet import quiet
 
 # IK accuracy (CONTROLLER.md: 0.01 mm and 0.01 degree; we solve ten times tighter).
 POSITION_TOLERANCE = 1e-6  # m
@@ -57,26 +56,6 @@ def urdf_path(profile: RobotProfile) -> str:
     if not os.path.isfile(path):
         raise ModelError(f"{profile.source}: no URDF '{profile.urdf.path}' in the package '{profile.urdf.package}'")
     return path
-
-
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Send what C++ code writes on stderr (fd 2) to /dev/null meanwhile (nothing to do when
-    the shell closed it: `2>&-`)."""
-    if sys.stderr is not None:
-        sys.stderr.flush()
-    try:
-        saved = os.dup(2)
-    except OSError:
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
 
 
 class ModelError(BackendError):
@@ -111,7 +90,7 @@ class ArmKinematics:
         self.profile = profile
         path = urdf_path(profile)
         try:
-            with _quiet_stderr():  # urdfdom prints its own parse errors on fd 2; ours says it better
+            with quiet(2):  # urdfdom prints its own parse errors on fd 2; ours says it better
                 full = pin.buildModelFromUrdf(path)
         except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files
             raise ModelError(f"{profile.source}: the URDF {path} could not be read: {e}") from None
