@@ -22,6 +22,7 @@ from mciscript.mcitypes import (
     LimitValue,
     ReturnId,
 )
+from mciscript.numtext import number_for_message
 from mciscript.values import MAX_STRING, OpError, a_type_name, format_value, repr_value, to_flag
 
 # Range lengths and list sizes made by range() are bounded so that a typo cannot eat the memory.
@@ -202,16 +203,10 @@ def _len(args: tuple, kwargs: dict) -> float:
     return float(len(v))
 
 
-def _show_fraction(v: float) -> str:
-    """The number as the language prints it, or in full when that rounds it to a whole number."""
-    shown = format_value(v)
-    return repr(v) if math.isfinite(v) and float(shown).is_integer() else shown
-
-
 def _range(args: tuple, kwargs: dict) -> tuple:
     for i, v in enumerate(args):
         if type(v) is not float or not v.is_integer():
-            shown = _show_fraction(v) if type(v) is float else a_type_name(v)
+            shown = number_for_message(v) if type(v) is float else a_type_name(v)
             raise ArgError(f"range takes whole numbers, not {shown}", i)
     if not all(math.isfinite(v) for v in args):
         raise ArgError("range takes finite whole numbers")

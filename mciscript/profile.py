@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from mciscript.mcitypes import CartesianSpeed, HgMatrix, LimitValue, is_finite_number
+from mciscript.numtext import number_for_message
 
 ROBOTS_FOLDER = "robots"
 _REQUIRED: Any = object()  # the default of a key that must be present
@@ -317,7 +318,7 @@ class _Table:
     def number_in(self, key: str, low: float, high: float, unit: str, default: Any = _REQUIRED) -> float:
         value = self.number(key, default)
         if not low <= value <= high:
-            self.fail(key, f"must be {_num(low)}..{_num(high)} {unit}, got {_num(value)}")
+            self.fail(key, f"must be {number_for_message(low)}..{number_for_message(high)} {unit}, got {number_for_message(value)}")
         return value
 
     def positive(self, key: str, default: Any = _REQUIRED) -> float:
@@ -469,7 +470,7 @@ def _read_directions(t: _Table, axes: int) -> tuple[int, ...]:
 def _read_serial_timeout(t: _Table) -> float:
     timeout = t.positive("timeout", 0.02)
     if timeout > MAX_SERIAL_TIMEOUT:
-        t.fail("timeout", f"is in seconds and must be at most {_num(MAX_SERIAL_TIMEOUT)}, got {_num(timeout)}")
+        t.fail("timeout", f"is in seconds and must be at most {number_for_message(MAX_SERIAL_TIMEOUT)}, got {number_for_message(timeout)}")
     return timeout
 
 
@@ -508,8 +509,8 @@ def _read_gripper_current(g: _Table, model) -> float:
         return current
     most = model.defaults()["Current Limit"] * unit
     if not unit <= current <= most:
-        g.fail("current", f"must be {_num(unit)}..{_num(most)} mA (what the {model.name}'s Goal Current can hold), "
-               f"got {_num(current)}")
+        g.fail("current", f"must be {number_for_message(unit)}..{number_for_message(most)} mA (what the {model.name}'s Goal Current can hold), "
+               f"got {number_for_message(current)}")
     return current
 
 
@@ -543,15 +544,15 @@ def _read_planner(t: _Table) -> PlannerSettings:
 def _read_linear_step(t: _Table) -> float:
     step = t.positive("linear_step", 2.0)
     if step < MIN_LINEAR_STEP:
-        t.fail("linear_step", f"is in mm and must be at least {_num(MIN_LINEAR_STEP)}, got {_num(step)}")
+        t.fail("linear_step", f"is in mm and must be at least {number_for_message(MIN_LINEAR_STEP)}, got {number_for_message(step)}")
     return step
 
 
 def _read_gripper_speed(t: _Table) -> float:
     speed = t.positive("gripper_speed", 100.0)
     if speed < MIN_GRIPPER_SPEED:
-        t.fail("gripper_speed", f"is {_num(speed)} % per second: opening the gripper fully would take more than "
-               f"{_num(MAX_GRIPPER_STROKE_TIME)} s (it must be at least {_num(MIN_GRIPPER_SPEED)})")
+        t.fail("gripper_speed", f"is {number_for_message(speed)} % per second: opening the gripper fully would take more than "
+               f"{number_for_message(MAX_GRIPPER_STROKE_TIME)} s (it must be at least {number_for_message(MIN_GRIPPER_SPEED)})")
     return speed
 
 
@@ -612,7 +613,7 @@ def _read_joint(entry: Any, label: str, n: int) -> JointSpec:
         max_velocity=t.positive("max_velocity"),
     )
     if joint.lower >= joint.upper:
-        t.fail("lower", f"must be below upper ({_num(joint.lower)} >= {_num(joint.upper)})")
+        t.fail("lower", f"must be below upper ({number_for_message(joint.lower)} >= {number_for_message(joint.upper)})")
     t.finish()
     return joint
 
@@ -645,7 +646,7 @@ def _read_start(top: _Table, joints: tuple[JointSpec, ...]) -> tuple[float, ...]
         if not joint.lower <= angle <= joint.upper:
             top.fail(
                 "start",
-                f"puts J{n} at {_num(angle)}, outside its limits {_num(joint.lower)}..{_num(joint.upper)}",
+                f"puts J{n} at {number_for_message(angle)}, outside its limits {number_for_message(joint.lower)}..{number_for_message(joint.upper)}",
             )
     return start
 
@@ -655,7 +656,7 @@ def _read_control_cycle(top: _Table) -> float:
     if not MIN_CONTROL_CYCLE <= cycle <= MAX_CONTROL_CYCLE:
         top.fail(
             "control_cycle",
-            f"is in seconds and must be {_num(MIN_CONTROL_CYCLE)}..{_num(MAX_CONTROL_CYCLE)}, got {_num(cycle)}",
+            f"is in seconds and must be {number_for_message(MIN_CONTROL_CYCLE)}..{number_for_message(MAX_CONTROL_CYCLE)}, got {number_for_message(cycle)}",
         )
     return cycle
 
@@ -682,7 +683,7 @@ def _read_defaults(t: _Table) -> ProfileDefaults:
 def _at_least(t: _Table, key: str, default: float, minimum: float) -> float:
     value = t.positive(key, default)
     if value < minimum:
-        t.fail(key, f"is {_num(value)}, below the minimum acceleration time {_num(minimum)}")
+        t.fail(key, f"is {number_for_message(value)}, below the minimum acceleration time {number_for_message(minimum)}")
     return value
 
 
@@ -697,7 +698,7 @@ def _read_box(t: _Table) -> tuple[LimitValue, LimitValue, LimitValue]:
     for axis in "xyz":
         lower, upper = t.numbers(axis, 2)
         if lower >= upper:
-            t.fail(axis, f"must be [lower, upper] with lower below upper, got [{_num(lower)}, {_num(upper)}]")
+            t.fail(axis, f"must be [lower, upper] with lower below upper, got [{number_for_message(lower)}, {number_for_message(upper)}]")
         limits.append(LimitValue(lower, upper))
     t.finish()
     return tuple(limits)  # type: ignore[return-value]
@@ -709,15 +710,6 @@ def _read_transform(t: _Table) -> HgMatrix:
     roll, pitch, yaw = t.numbers("rpy", 3, [0.0, 0.0, 0.0])
     t.finish()
     return HgMatrix.from_xyz_rpy(x, y, z, roll, pitch, yaw)
-
-
-def _num(value: float) -> str:
-    """A number as the language prints it: up to 3 decimals, no trailing zeros; a number that
-    would print as 0, or with more than 15 digits, in 3 significant digits instead (1e-09)."""
-    if value != 0 and not 0.0005 <= abs(value) < 1e15:
-        return f"{value:.3g}"
-    text = f"{value:.3f}".rstrip("0").rstrip(".")
-    return "0" if text == "-0" else text
 
 
 MAX_REPR_LENGTH = 60  # characters of a value shown in a message

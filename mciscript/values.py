@@ -23,6 +23,7 @@ from mciscript.mcitypes import (
     ManipInfo,
     ReturnId,
 )
+from mciscript.numtext import format_number
 
 
 class OpError(Exception):
@@ -59,21 +60,6 @@ def a_type_name(value: object) -> str:
 
 
 # ---- printing (LANGUAGE.md §5) -----------------------------------------------------
-
-
-def format_number(x: float) -> str:
-    if x.is_integer() and -1e15 < x < 1e15:
-        return str(int(x))
-    if x != x:
-        return "nan"
-    if x == math.inf:
-        return "inf"
-    if x == -math.inf:
-        return "-inf"
-    if abs(x) >= 1e15:
-        return f"{x:.15g}"
-    text = f"{x:.3f}".rstrip("0").rstrip(".")
-    return "0" if text == "-0" else text
 
 
 def format_value(value: object) -> str:

@@ -12,12 +12,12 @@ bad value.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 from mciscript.mcitypes import CarPosWithElbow, CartesianSpeed, FreeElbow, HgMatrix, LimitValue, is_finite_number
+from mciscript.numtext import format_number
 from mciscript.profile import RobotProfile
 
 ROTATION_TOLERANCE = 1e-6  # HgMatrix.rotation_defect() accepted for a proper rotation
@@ -75,14 +75,7 @@ def fmt(value: Any, decimals: int = 3) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if abs(value) >= 1e15:
-            return f"{value:.15g}"
-        text = f"{value:.{decimals}f}".rstrip("0").rstrip(".")
-        return "0" if text == "-0" else text
+        return format_number(value, decimals)
     return str(value)
 
 

@@ -26,6 +26,7 @@ from eigenpy import LLT  # Pinocchio's own linear algebra: 4x faster than numpy'
 
 from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
+from mciscript.numtext import format_number
 from mciscript.profile import RobotProfile, StructFlagBit
 from mciscript.quiet import quiet
 
@@ -220,7 +221,7 @@ class ArmKinematics:
         beyond = math.dist(flange_target.translation, self._shoulder) - self._reach  # no overflow for huge offsets
         if beyond > 1e-4:  # a quick answer for the hopeless case
             return IkResult(None, beyond * 1000.0, 0.0,
-                            f"the target is {_num(beyond * 1000.0)} mm beyond the arm's reach")
+                            f"the target is {format_number(beyond * 1000.0)} mm beyond the arm's reach")
         start = self._q(start_deg)
         held = None
         if self.redundant is not None:
@@ -228,7 +229,7 @@ class ArmKinematics:
             j = self.profile.joints[self.redundant]
             if not j.lower <= elbow <= j.upper:
                 return IkResult(None, math.inf, math.inf,
-                                f"elbow {_num(elbow)} is outside J{self.redundant + 1}'s range {_num(j.lower)}..{_num(j.upper)}")
+                                f"elbow {format_number(elbow)} is outside J{self.redundant + 1}'s range {format_number(j.lower)}..{format_number(j.upper)}")
             held = math.radians(elbow)
             start[self.index[self.redundant]] = held
         # structFlag 0: the branch of the start; a Cartesian move never flips a branch unless asked.
@@ -366,13 +367,3 @@ class _SeedTable:
     positions: np.ndarray
     rotations: np.ndarray
     flags: np.ndarray
-
-
-def _num(x: float) -> str:
-    """A number as the language prints it: up to 3 decimals; from 1e15 up, 15 significant digits."""
-    if not math.isfinite(x):
-        return "nan" if x != x else ("inf" if x > 0 else "-inf")
-    if abs(x) >= 1e15:
-        return f"{x:.15g}"
-    text = f"{x:.3f}".rstrip("0").rstrip(".")
-    return "0" if text in ("-0", "") else text

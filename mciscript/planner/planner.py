@@ -15,7 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
-from mciscript.planner.kinematics import ArmKinematics, _num
+from mciscript.numtext import format_number
+from mciscript.planner.kinematics import ArmKinematics
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.planner.timing import PathLimits, TimingLaw
 from mciscript.profile import RobotProfile
@@ -115,8 +116,8 @@ class Planner:
             if result.reason:
                 raise PlanError(f"the target cannot be reached: {result.reason}")
             raise PlanError(
-                f"the target is out of reach: the best IK attempt stayed {_num(result.position_error)} mm "
-                f"and {_num(result.rotation_error)} degrees from it"
+                f"the target is out of reach: the best IK attempt stayed {format_number(result.position_error)} mm "
+                f"and {format_number(result.rotation_error)} degrees from it"
             )
         return result.joints
 
@@ -125,7 +126,7 @@ class Planner:
         box = BoxWatch(self, settings.soft_limit_cartesian, self.kinematics.control_point(path.start, base, tool).translation)
         for i in range(1, PTP_SAMPLES + 1):
             s = i / PTP_SAMPLES
-            box.check(self.kinematics.control_point(path.joints_at(s), base, tool).translation, f"{_num(100 * s)} % along the move")
+            box.check(self.kinematics.control_point(path.joints_at(s), base, tool).translation, f"{format_number(100 * s)} % along the move")
 
     # ---- linear ---------------------------------------------------------------------------------
 
@@ -165,7 +166,7 @@ class Planner:
         steps = (length / self.profile.planner.linear_step, angle / LINEAR_STEP_DEGREES, abs(elbow1 - elbow0) / LINEAR_STEP_DEGREES)
         n = max(1, math.ceil(max(steps)))
         if n > MAX_LINEAR_SAMPLES:
-            raise PlanError(f"the linear path is too long to check ({_num(length)} mm, {_num(angle)} degrees)")
+            raise PlanError(f"the linear path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
         samples = [tuple(start)]
         previous = tuple(start)
         box = BoxWatch(self, settings.soft_limit_cartesian, p0)
@@ -182,7 +183,7 @@ class Planner:
                 raise PlanError(f"the straight line passes through a singularity {where}")
             jump = max(abs(a - b) for a, b in zip(joints, previous))
             if jump > MAX_JOINT_JUMP:
-                raise PlanError(f"the arm would have to change its configuration {where} (a joint jumps {_num(jump)} degrees)")
+                raise PlanError(f"the arm would have to change its configuration {where} (a joint jumps {format_number(jump)} degrees)")
             samples.append(joints)
             previous = joints
         path = SampledPath(tuple(samples))
@@ -221,8 +222,8 @@ class Planner:
                 if needed > limits[j] * (1 + 1e-9):
                     where = _along(length, angle, i / n)
                     raise PlanError(
-                        f"J{j + 1} would need {_num(needed)} degree/s {where}, above its maximum speed "
-                        f"{_num(limits[j])} (lower the Cartesian speed)"
+                        f"J{j + 1} would need {format_number(needed)} degree/s {where}, above its maximum speed "
+                        f"{format_number(limits[j])} (lower the Cartesian speed)"
                     )
 
     # ---- checks ------------------------------------------------------------------------------------
@@ -232,7 +233,7 @@ class Planner:
         for n, (q, limit) in enumerate(zip(joints, limits), start=1):
             if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
                 raise PlanError(
-                    f"{where}: J{n} at {_num(q)} is outside its soft limit {_num(limit.lower)}..{_num(limit.upper)}"
+                    f"{where}: J{n} at {format_number(q)} is outside its soft limit {format_number(limit.lower)}..{format_number(limit.upper)}"
                 )
 
     @staticmethod
@@ -240,8 +241,8 @@ class Planner:
         for axis, value, limit in zip("xyz", point, box):
             if not limit.lower - 1e-9 <= value <= limit.upper + 1e-9:
                 raise PlanError(
-                    f"{where}: the control point would be at {axis} = {_num(value)} mm, outside the Cartesian "
-                    f"soft limit {_num(limit.lower)}..{_num(limit.upper)}"
+                    f"{where}: the control point would be at {axis} = {format_number(value)} mm, outside the Cartesian "
+                    f"soft limit {format_number(limit.lower)}..{format_number(limit.upper)}"
                 )
 
 
@@ -266,10 +267,10 @@ class BoxWatch:
 def _along(length: float, angle: float, s: float) -> str:
     """Where a point of a linear path is, for a message: mm along it, or degrees into a turn in place."""
     if length > 1e-9:
-        return f"{_num(length * s)} mm along the path"
+        return f"{format_number(length * s)} mm along the path"
     if angle > 1e-9:
-        return f"{_num(angle * s)} degrees into the turn"
-    return f"{_num(100 * s)} % of the way"
+        return f"{format_number(angle * s)} degrees into the turn"
+    return f"{format_number(100 * s)} % of the way"
 
 
 def _rotation_angle(a: HgMatrix, b: HgMatrix) -> float:
