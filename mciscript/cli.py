@@ -130,7 +130,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--movie", metavar="OUT.gif", help="an animation of the simulation, 10 frames per simulated second")
     p.add_argument("--traceback", action="store_true", help="show Python tracebacks (for mciscript's developers)")
     p.add_argument("--step-budget", type=_count, metavar="N",
-                   help="stop after N loop iterations and procedure calls (a bound for generated programs)")
+                   help="stop after N loop iterations and procedure calls, counting a step per 10,000 list elements "
+                        "that built-ins, operators and print go through (a bound for generated programs)")
 
 
 def main(argv: list[str] | None = None, stdout: TextIO | None = None, stderr: TextIO | None = None) -> int:

@@ -28,6 +28,9 @@ from mciscript.source import Source
 # How deeply procedure calls may nest, and the longest single wait: documented limits.
 MAX_CALL_DEPTH = 1000
 MAX_WAIT = 3600.0  # s
+# Under --step-budget, work on long lists counts too: a step for each this many elements that a
+# built-in, an operator or print goes through (a loop of range(10000000) is slow, not endless).
+ELEMENTS_PER_STEP = 10_000
 
 _BREAK = "break"
 _CONTINUE = "continue"
@@ -165,7 +168,9 @@ class Interpreter:
 
         def print_(env):
             try:
-                text = " ".join([fmt(p(env)) for p in parts])
+                values = [p(env) for p in parts]
+                self.charge(ctx, node, *values)
+                text = " ".join([fmt(v) for v in values])
             except V.OpError as e:
                 raise self.error(ctx, node, str(e)) from None
             write(text + "\n")
@@ -283,6 +288,17 @@ class Interpreter:
             raise self.error(ctx, node, f"{what} must be true or false, not {V.a_type_name(v)}")
 
         return condition
+
+    def charge(self, ctx: _Context, node: ast.Node, *values):
+        """Count the list elements in `values` against the step budget (ELEMENTS_PER_STEP)."""
+        if self.step_budget == math.inf:
+            return
+        work = sum(len(v) for v in values if type(v) is tuple)
+        if work >= ELEMENTS_PER_STEP:
+            self.steps += work // ELEMENTS_PER_STEP
+            if self.steps > self.step_budget:
+                raise self.error(ctx, node, f"the step budget of {self.step_budget} loop iterations and calls is used up "
+                                            f"(long lists count too: a step per {ELEMENTS_PER_STEP:,} elements)")
 
     def _loop_step(self, where):
         self.where = where
@@ -510,9 +526,11 @@ class Interpreter:
             if type(v) is float:
                 return -v
             try:
-                return V.negate(v)
+                result = V.negate(v)
             except V.OpError as e:
                 raise self.error(ctx, node, str(e)) from None
+            self.charge(ctx, node, result)
+            return result
 
         return negate
 
@@ -532,6 +550,8 @@ class Interpreter:
 
         def fail(e: V.OpError):
             return self.error(ctx, op_start, str(e), op_start + len(op))
+
+        charge = self.charge
 
         if op in ("<", "<=", ">", ">="):
             compare = V.compare
@@ -554,9 +574,11 @@ class Interpreter:
                 if type(a) is float and type(b) is float:
                     return a + b
                 try:
-                    return slow(a, b)
+                    result = slow(a, b)
                 except V.OpError as e:
                     raise fail(e) from None
+                charge(ctx, node, result)
+                return result
             return add
         if op == "-":
             def sub(env):
@@ -564,9 +586,11 @@ class Interpreter:
                 if type(a) is float and type(b) is float:
                     return a - b
                 try:
-                    return slow(a, b)
+                    result = slow(a, b)
                 except V.OpError as e:
                     raise fail(e) from None
+                charge(ctx, node, result)
+                return result
             return sub
         if op == "*":
             def mul(env):
@@ -574,16 +598,20 @@ class Interpreter:
                 if type(a) is float and type(b) is float:
                     return a * b
                 try:
-                    return slow(a, b)
+                    result = slow(a, b)
                 except V.OpError as e:
                     raise fail(e) from None
+                charge(ctx, node, result)
+                return result
             return mul
 
         def arithmetic(env):  # / and %, whose zero checks live in the slow path
             try:
-                return slow(left(env), right(env))
+                result = slow(left(env), right(env))
             except V.OpError as e:
                 raise fail(e) from None
+            charge(ctx, node, result)
+            return result
 
         return arithmetic
 
@@ -670,11 +698,14 @@ class Interpreter:
         def call_builtin(env):
             values = tuple([a(env) for a in args])
             kwargs = {k: f(env) for k, f in keywords} if keywords else {}
+            self.charge(ctx, node, *values)
             try:
-                return function(values, kwargs)
+                result = function(values, kwargs)
             except ArgError as e:
                 message = e.message if e.message.startswith(name + " ") else f"{name}: {e.message}"
                 raise self.error(ctx, self._arg_node(node, e), message) from None
+            self.charge(ctx, node, result)
+            return result
 
         return call_builtin
 

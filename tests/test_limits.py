@@ -211,3 +211,23 @@ def test_a_robot_profile_that_is_a_folder_is_named_as_one(tmp_path):
     (tmp_path / "arm.toml").mkdir()
     code, _, err = run(tmp_path, "servoON\n", "--robot", str(tmp_path / "arm.toml"))
     assert code == 2 and "is a folder, not a .toml file" in err
+
+
+@pytest.mark.parametrize("body", ["x = range(100000)", "x = l + l", "x = l * 2", "x = -l", "print len(l)", "x = max(l)"])
+def test_the_step_budget_counts_work_on_long_lists(tmp_path, body):
+    # found by fuzzing: 1,000 recursive calls each making range(10000000) are bounded, but took 20 minutes
+    program = f"l = range(100000)\nrepeat 500 {{\n    {body}\n}}\n"  # 500 rounds alone are within the budget
+    assert run(tmp_path, program.replace(body, "x = 1"), "--step-budget", "1000")[0] == 0
+    code, _, err = run(tmp_path, program, "--step-budget", "1000")
+    assert code == 1 and "the step budget of 1000 loop iterations and calls is used up" in err
+
+
+def test_a_single_long_list_can_use_up_the_step_budget(tmp_path):
+    code, _, err = run(tmp_path, "x = range(10000000)\n", "--step-budget", "500")
+    assert code == 1 and "p.mci:1:5: error: the step budget of 500 loop iterations and calls is used up " \
+                         "(long lists count too: a step per 10,000 elements)" in err
+
+
+def test_without_a_step_budget_long_lists_are_not_counted(tmp_path):
+    code, out, err = run(tmp_path, "l = range(100000)\nrepeat 2000 { x = l * 2 }\nprint len(x)\n")
+    assert (code, out) == (0, "100000\n"), err
