@@ -529,7 +529,7 @@ def test_advance_moves_time_on(panda):
     for _ in range(10):
         panda.advance(0.1)
     assert panda.now == pytest.approx(1.0015)
-    assert panda._cycles_done == 1001
+    assert panda.kernel.cycles_done == 1001
     with pytest.raises(ValueError):
         panda.advance(-1.0)
     with pytest.raises(ValueError):

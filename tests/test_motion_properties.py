@@ -112,14 +112,14 @@ def test_random_command_sequences_respect_limits_and_end_at_the_last_target(step
                 last_target, arrives = target, True
         elif kind == "rel":
             # relative to the last queued target; after a stop, to where the arm brakes
-            base = last_target if arrives else controller._queued_end()
+            base = last_target if arrives else controller.kernel.queued_end()
             rid = controller.movePTPJointRel(tuple(value))
             if rid.id == OK:
                 last_target, arrives = tuple(a + b for a, b in zip(base, value)), True
         elif kind == "linear":
             delta = CarPosWithElbow(HgMatrix.from_xyz_rpy(*value, 0, 0, 0), FREE, 0)
             if controller.moveLinearCartesianRel(delta).id == OK:
-                last_target, arrives = controller._queued_end(), True
+                last_target, arrives = controller.kernel.queued_end(), True
         elif kind == "wait":
             clock.wait(value)
         elif kind == "pause":

@@ -1,19 +1,23 @@
 """The controller: the 39 MCI commands, the state, the alarms and the settings.
 
-This is the non-motion part (CONTROLLER.md §5, §6): servo, state bits,
-alarms, pause/resume/stop, every setter and getter with its checks, and the
-simulated time that a clock advances. Motion and gripper commands do their
-state and argument checks and then return NOT_IMPLEMENTED; the motion queue is
-here but stays empty until the planner arrives.
+This is what the interpreter talks to (CONTROLLER.md §5, §6): every setter and
+getter with its checks, the settings, and the motion commands, which are
+checked and planned here and then handed to the motion kernel
+(mciscript.controller.kernel) that runs them cycle by cycle. On simulated time
+the kernel is an object of this process that a clock advances; on the wall
+clock it is a process of its own (mciscript.controller.loop), reached through
+a client with the same methods.
 
 Besides the MCI methods, a clock uses `advance`, `now`, `is_idle` and
-`is_paused`, and a backend reports alarms with `raise_alarm`.
+`is_paused`, and observers (recording, movies) register in `cycle_hooks` and
+`motion_hooks`: they are called with an object that has `now`, `setpoint`,
+`joints`, `gripper_opening`, `gripper_setpoint`, `getState()` and
+`control_point_pose()` (the controller itself, or on the wall clock a view of
+the cycle the kernel reported).
 """
 
 from __future__ import annotations
 
-import math
-from collections import deque
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -25,15 +29,9 @@ from mciscript.mcitypes import (
     NOT_IMPLEMENTED,
     NOT_SV_ON_ERR,
     RID_OK,
-    STATE_ALARM,
-    STATE_MOVING,
-    STATE_PAUSED,
-    STATE_QUEUE_FULL,
-    STATE_SERVO_ON,
     STATUS_ERR,
     VALUE_ERR,
     Alarm,
-    AlarmType,
     CarPosWithElbow,
     CartesianSpeed,
     HgMatrix,
@@ -43,6 +41,7 @@ from mciscript.mcitypes import (
 )
 from mciscript.backends.base import Backend
 from mciscript.backends.kinematic import KinematicBackend
+from mciscript.controller.kernel import ALARM_TRACKING, MotionKernel  # noqa: F401 -- ALARM_TRACKING: part of this API
 from mciscript.controller.motion import ArmMotion, GripperMotion
 from mciscript.controller.relative import compose_relative
 from mciscript.profile import RobotProfile
@@ -51,13 +50,7 @@ if TYPE_CHECKING:
     from mciscript.planner.planner import Planner
 
 SERVO_OFF = ReturnId(NOT_SV_ON_ERR, "servo is off: call servoON first")
-# Alarm codes (Alarm.code): the vendor-specific part of the MCI, mciscript's own.
-ALARM_TRACKING = 100
 NO_GRIPPER = ReturnId(NOT_IMPLEMENTED, "this robot has no gripper")
-
-# Control cycles are counted from time 0; a time within this fraction of a cycle
-# of a cycle's start counts as reaching it (so that wait 0.1 ten times runs 1000 cycles).
-_CYCLE_EPSILON = 1e-9
 
 
 def _value_error(problem: str | None) -> ReturnId | None:
@@ -67,33 +60,40 @@ def _value_error(problem: str | None) -> ReturnId | None:
 class Controller:
     """One arm's MCI controller, built from its robot profile."""
 
-    def __init__(self, profile: RobotProfile, backend: Backend | None = None, planner: Planner | None = None) -> None:
-        """planner: one made for this profile beforehand (it loads the robot model), or made when first needed."""
+    def __init__(self, profile: RobotProfile, backend: Backend | None = None, planner: Planner | None = None,
+                 *, kernel=None) -> None:
+        """planner: one made for this profile beforehand (it loads the robot model), or made when first needed.
+        kernel: the motion kernel to use (a KernelClient on the wall clock); by default one in this
+        process on `backend` (the kinematic backend when none is given)."""
         self.profile = profile
-        self.backend = backend if backend is not None else KinematicBackend(profile)
+        if kernel is None:
+            kernel = MotionKernel(profile, backend if backend is not None else KinematicBackend(profile))
+            kernel.on_cycle = self._cycle_done
+            kernel.on_motion_start = self._motion_started
+        else:
+            kernel.observers = self
+        self.kernel = kernel
         self._settings = Settings.from_profile(profile)
-        self._joints, self._gripper = self.backend.feedback()  # measured
-        self._setpoint: tuple[float, ...] = tuple(self._joints)  # commanded
-        self._gripper_setpoint = self._gripper
-        self._servo_on = False
-        self._servo_off_pending = False  # servoOFF while moving: off once the arm has braked
-        self._paused = False
-        self._alarms: list[Alarm] = []
-        self._active: ArmMotion | GripperMotion | None = None  # the motion being executed
-        self._queue: deque[ArmMotion | GripperMotion] = deque()  # waiting to start
-        self._now = 0.0
-        self._cycles_done = 0
         self._planner: Planner | None = planner
         # Observers (recording, movies): called after every control cycle, and when a motion starts.
         self.cycle_hooks: list = []
         self.motion_hooks: list = []
 
-    # --- for clocks and backends (not MCI) -------------------------------------------
+    # --- for clocks, observers and the command line (not MCI) --------------------------
+
+    @property
+    def backend(self):
+        """The backend (on the wall clock, a stand-in that forwards calls to the kernel's process)."""
+        return self.kernel.backend
+
+    def close(self) -> None:
+        """Release the backend (and on the wall clock end the kernel's process)."""
+        self.kernel.close()
 
     @property
     def now(self) -> float:
-        """Simulated time in seconds since the controller started."""
-        return self._now
+        """The controller's time in seconds since it started."""
+        return self.kernel.now
 
     @property
     def control_cycle(self) -> float:
@@ -105,66 +105,47 @@ class Controller:
         return self._settings
 
     def advance(self, seconds: float) -> None:
-        """Let `seconds` of time pass, running every control cycle that falls in it."""
-        if not math.isfinite(seconds) or seconds < 0:
-            raise ValueError(f"cannot advance the controller by {seconds} s")
-        end = self._now + seconds
-        cycle = self.control_cycle
-        due = math.floor(end / cycle + _CYCLE_EPSILON)
-        if abs(end - due * cycle) <= _CYCLE_EPSILON * cycle:
-            end = due * cycle  # snap to the cycle: no drift from adding up many small steps
-        while self._cycles_done < due:
-            self._cycles_done += 1
-            self._now = self._cycles_done * cycle  # what the cycle's observers see
-            self._run_cycle()
-        self._now = end
+        """Let `seconds` of simulated time pass, running every control cycle that falls in it."""
+        self.kernel.advance(seconds)
 
     def is_idle(self) -> bool:
         """Nothing queued and the arm at rest."""
-        return not self._queue and self._active is None
+        return self.kernel.is_idle()
 
     def is_paused(self) -> bool:
-        return self._paused
-
-    @property
-    def _moving(self) -> bool:
-        """Moving, or about to: a motion runs, or one is queued and will start at the next cycle."""
-        active = self._active
-        if active is not None:
-            return active.started and not active.at_rest
-        return bool(self._queue) and not self._paused and self._servo_on and not self._alarms
+        return self.kernel.is_paused()
 
     def is_moving(self) -> bool:
-        return self._moving
+        return self.kernel.is_moving()
 
     @property
     def setpoint(self) -> tuple[float, ...]:
         """The joints commanded this cycle (degrees)."""
-        return self._setpoint
+        return self.kernel.setpoint
 
     @property
     def joints(self) -> tuple[float, ...]:
         """The joints measured this cycle (degrees)."""
-        return self._joints
+        return self.kernel.joints
 
     @property
     def gripper_opening(self) -> float:
         """The measured gripper opening (%)."""
-        return self._gripper
+        return self.kernel.gripper
 
     @property
     def gripper_setpoint(self) -> float:
         """The gripper opening commanded this cycle (%)."""
-        return self._gripper_setpoint
+        return self.kernel.gripper_setpoint
 
-    def control_point_pose(self) -> tuple[float, float, float, float, float, float]:
-        """x, y, z (mm), roll, pitch, yaw (degrees) of the control point now."""
-        m = self.planner.pose(self._joints, self._settings).carPos
+    def control_point_pose(self, joints: tuple[float, ...] | None = None) -> tuple[float, float, float, float, float, float]:
+        """x, y, z (mm), roll, pitch, yaw (degrees) of the control point now (or at these joints)."""
+        m = self.planner.pose(self.joints if joints is None else joints, self._settings).carPos
         return (*m.translation, *m.rpy())
 
     def queue_length(self) -> int:
         """Motions queued and not finished, the one running included."""
-        return len(self._queue) + (self._active is not None)
+        return self.kernel.queue_length()
 
     @property
     def planner(self) -> Planner:
@@ -176,81 +157,22 @@ class Controller:
         return self._planner
 
     def raise_alarm(self, alarm: Alarm) -> None:
-        """Stop the arm where it is (no braking along the path: something is wrong), discard
-        the queue and list the alarm; motion commands give STATUS_ERR until clearAlarms."""
-        self._queue.clear()
-        self._active = None
-        self._paused = False
-        self._setpoint = tuple(self._joints)
-        self._gripper_setpoint = self._gripper
-        self._alarms.append(alarm)
+        """Stop the arm where it is, discard the queue and list the alarm (see MotionKernel.raise_alarm)."""
+        self.kernel.raise_alarm(alarm)
 
-    def _run_cycle(self) -> None:
-        """One control cycle: advance the motion, command the backend, read it back."""
-        dt = self.profile.control_cycle
-        active = self._active
-        if active is None and self._queue and not self._paused and self._servo_on and not self._alarms:
-            active = self._active = self._queue.popleft()
-            if active.is_gripper:
-                active.start(self._gripper_setpoint)
-            else:
-                active.start()
-            for hook in self.motion_hooks:
-                hook(self)
-        if active is not None:
-            if active.is_gripper:
-                self._gripper_setpoint = active.advance(dt)
-            else:
-                self._setpoint = active.advance(dt)
-        self.backend.command(self._setpoint, self._gripper_setpoint)
-        self.backend.step(dt)
-        self._joints, self._gripper = self.backend.feedback()
-        if active is not None:
-            if active.is_gripper:
-                active.observe(self._gripper, dt)
-            if active.done:
-                self._active = None
-                if self._servo_off_pending:  # servoOFF while moving: off now that the arm has braked
-                    self._servo_off_pending = False
-                    self.backend.set_servo(False)
-        for alarm in self.backend.poll_alarms():
-            self.raise_alarm(alarm)
-        self._check_tracking()
+    def _cycle_done(self, view=None) -> None:
         for hook in self.cycle_hooks:
-            hook(self)
+            hook(self if view is None else view)
 
-    def _check_tracking(self) -> None:
-        """An arm that lags its setpoint by more than the profile's bound raises an alarm."""
-        bound = self.profile.planner.tracking_error_limit
-        errors = [abs(a - b) for a, b in zip(self._joints, self._setpoint)]
-        worst = max(errors)
-        if worst > bound and not self._alarms:
-            n = errors.index(worst) + 1
-            self.raise_alarm(Alarm(ALARM_TRACKING, AlarmType.FAULT,
-                                   f"tracking error: J{n} is {checks.fmt(worst)} degrees from its setpoint (bound {checks.fmt(bound)})"))
-
-    def _discard_motion(self) -> None:
-        """Stop, servo off and alarms end the motion and the queue, and with them a pause:
-        nothing is left to resume. A moving arm brakes on its path first."""
-        self._queue.clear()
-        if self._active is not None:
-            self._active.brake(stopping=True)
-            if self._active.done:
-                self._active = None
-        self._gripper_setpoint = self._gripper  # the gripper stops where it is
-        self._paused = False
+    def _motion_started(self, view=None) -> None:
+        for hook in self.motion_hooks:
+            hook(self if view is None else view)
 
     # --- queuing motions ----------------------------------------------------------------
 
     def _queued_end(self) -> tuple[float, ...]:
-        """Where the next queued motion starts: the end of the last arm motion in the queue,
-        or the commanded position when nothing is queued."""
-        for motion in reversed(self._queue):
-            if not motion.is_gripper:
-                return motion.end_joints
-        if self._active is not None and not self._active.is_gripper:
-            return self._active.end_joints
-        return self._setpoint
+        """Where the next queued motion starts (see MotionKernel.queued_end)."""
+        return self.kernel.queued_end()
 
     def _queue_full(self) -> ReturnId | None:
         if self.queue_length() >= self.profile.queue_capacity:
@@ -268,17 +190,18 @@ class Controller:
             plan = plan_motion(self.planner, self._queued_end(), self._settings)
         except PlanError as e:
             return ReturnId(VALUE_ERR, str(e))
-        self._queue.append(ArmMotion(plan))
+        self.kernel.enqueue(ArmMotion(plan))
         return RID_OK
 
     # --- shared checks of the queued commands ----------------------------------------
 
     def _refuse_motion(self) -> ReturnId | None:
         """Why a motion or gripper command cannot be accepted in this state, or None."""
-        if not self._servo_on:
+        if not self.kernel.servo_on:
             return SERVO_OFF
-        if self._alarms:
-            alarm = self._alarms[0].description
+        alarms = self.kernel.alarms
+        if alarms:
+            alarm = alarms[0].description
             return ReturnId(STATUS_ERR, f"an alarm is active ({alarm}): call clearAlarms first")
         return None
 
@@ -313,7 +236,7 @@ class Controller:
         refused = self._refuse_gripper() or self._queue_full()
         if refused:
             return refused
-        self._queue.append(GripperMotion(float(ratio), self.profile.planner.gripper_speed))
+        self.kernel.enqueue(GripperMotion(float(ratio), self.profile.planner.gripper_speed))
         return RID_OK
 
     def _set(self, problem: str | None, **changes: Any) -> ReturnId:
@@ -353,28 +276,21 @@ class Controller:
 
     def moveGripper(self, angleRatio: int, /) -> ReturnId:
         # A bad ratio is reported before an alarm or a missing gripper; only the servo comes first.
-        if not self._servo_on:
+        if not self.kernel.servo_on:
             return SERVO_OFF
         return _value_error(checks.check_gripper_ratio(angleRatio)) or self._queue_gripper_motion(angleRatio)
 
     # --- Middle level: pause, resume, stop --------------------------------------------
 
     def pause(self) -> ReturnId:
-        self._paused = True
-        if self._active is not None:
-            self._active.brake(stopping=False)
+        self.kernel.pause()
         return RID_OK
 
     def resume(self) -> ReturnId:
-        if not self._paused:
-            return ReturnId(NG, "not paused")
-        self._paused = False
-        if self._active is not None:
-            self._active.resume()
-        return RID_OK
+        return RID_OK if self.kernel.resume() else ReturnId(NG, "not paused")
 
     def stop(self) -> ReturnId:
-        self._discard_motion()
+        self.kernel.stop()
         return RID_OK
 
     # --- Middle level: settings -------------------------------------------------------
@@ -442,47 +358,29 @@ class Controller:
         return RID_OK, self._settings.base_offset
 
     def setControlPointOffset(self, offset: HgMatrix, /) -> ReturnId:
-        if self._moving:
+        if self.kernel.is_moving():
             return ReturnId(STATUS_ERR, "the control point cannot change while the arm is moving")
         return self._set(checks.check_control_point_offset(offset), control_point_offset=offset)
 
     # --- Middle level: feedback -------------------------------------------------------
 
     def getFeedbackPosCartesian(self) -> tuple[ReturnId, CarPosWithElbow | None]:
-        return RID_OK, self.planner.pose(self._joints, self._settings)
+        return RID_OK, self.planner.pose(self.kernel.joints, self._settings)
 
     # --- Common level -----------------------------------------------------------------
 
     def servoON(self) -> ReturnId:
-        hold = self.backend.set_servo(True)
-        if hold is not None:  # a real arm: hold where it is, not where it was last told to be
-            self._setpoint = tuple(hold)
-        self._servo_on = True
-        self._servo_off_pending = False
+        self.kernel.servo(True)
         return RID_OK
 
     def servoOFF(self) -> ReturnId:
         """A moving arm is stopped first (CONTROLLER.md §5): motion commands are refused at
         once, and the servo bit clears when the arm has braked to rest."""
-        self._discard_motion()
-        self._servo_on = False
-        self._servo_off_pending = self._active is not None
-        if not self._servo_off_pending:
-            self.backend.set_servo(False)
+        self.kernel.servo(False)
         return RID_OK
 
     def getState(self) -> tuple[ReturnId, int]:
-        return RID_OK, self._state_bits()
-
-    def _state_bits(self) -> int:
-        flags = (
-            (self._servo_on or self._servo_off_pending, STATE_SERVO_ON),
-            (self._moving, STATE_MOVING),
-            (bool(self._alarms), STATE_ALARM),
-            (self._queue_full() is not None, STATE_QUEUE_FULL),
-            (self._paused, STATE_PAUSED),
-        )
-        return sum(bit for on, bit in flags if on)
+        return RID_OK, self.kernel.state_bits()
 
     def getManipInfo(self) -> tuple[ReturnId, ManipInfo]:
         p = self.profile
@@ -490,14 +388,14 @@ class Controller:
         return RID_OK, ManipInfo(p.manufacturer, p.model, p.axis_count, cycle_ms, p.gripper is not None)
 
     def clearAlarms(self) -> ReturnId:
-        self._alarms.clear()
+        self.kernel.clear_alarms()
         return RID_OK
 
     def getActiveAlarm(self) -> tuple[ReturnId, tuple[Alarm, ...]]:
-        return RID_OK, tuple(self._alarms)
+        return RID_OK, tuple(self.kernel.alarms)
 
     def getFeedbackPosJoint(self) -> tuple[ReturnId, tuple[float, ...]]:
-        return RID_OK, self._joints
+        return RID_OK, self.kernel.joints
 
     def setSoftLimitJoint(self, softLimit: tuple[LimitValue, ...], /) -> ReturnId:
         problem = checks.check_soft_limit_joint(softLimit, self.profile)

@@ -1,0 +1,223 @@
+"""The motion kernel: what runs every control cycle, and nothing else.
+
+It owns the backend and the queue of planned motions, and each cycle it
+advances the running motion, commands the backend and reads it back, raises
+alarms (the backend's, and a tracking error) and ends motions. Pause, resume,
+stop and servo on/off change what the next cycle does. Planning, settings and
+the MCI commands' checks are the Controller's; the kernel takes motions that
+are already planned.
+
+On simulated time the Controller holds a MotionKernel and a clock advances
+it (`advance`), deterministically. On the wall clock a MotionKernel runs in
+a process of its own at the profile's cycle (mciscript.controller.loop), and
+the Controller talks to it through a KernelClient with the same methods.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+
+from mciscript.controller.motion import ArmMotion, GripperMotion
+from mciscript.controller.settings import fmt
+from mciscript.mcitypes import (
+    STATE_ALARM,
+    STATE_MOVING,
+    STATE_PAUSED,
+    STATE_QUEUE_FULL,
+    STATE_SERVO_ON,
+    Alarm,
+    AlarmType,
+)
+
+# Alarm codes (Alarm.code): the vendor-specific part of the MCI, mciscript's own.
+ALARM_TRACKING = 100
+
+# Control cycles are counted from time 0; a time within this fraction of a cycle
+# of a cycle's start counts as reaching it (so that wait 0.1 ten times runs 1000 cycles).
+_CYCLE_EPSILON = 1e-9
+
+Motion = ArmMotion | GripperMotion
+
+
+class MotionKernel:
+    """The queued motions of one arm, run on its backend one control cycle at a time."""
+
+    def __init__(self, profile, backend) -> None:
+        self.profile = profile
+        self.backend = backend
+        self.joints, self.gripper = backend.feedback()  # measured
+        self.setpoint: tuple[float, ...] = tuple(self.joints)  # commanded
+        self.gripper_setpoint = self.gripper
+        self.servo_on = False
+        self.servo_off_pending = False  # servoOFF while moving: off once the arm has braked
+        self.paused = False
+        self.alarms: list[Alarm] = []
+        self.active: Motion | None = None  # the motion being executed
+        self.queue: deque[Motion] = deque()  # waiting to start
+        self.now = 0.0
+        self.cycles_done = 0
+        # Called after every cycle, and when a motion starts (the Controller's observers).
+        self.on_cycle: Callable[[], None] | None = None
+        self.on_motion_start: Callable[[], None] | None = None
+
+    # ---- time ---------------------------------------------------------------------------------
+
+    def advance(self, seconds: float) -> None:
+        """Simulated time: let `seconds` pass, running every control cycle that falls in it."""
+        if not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(f"cannot advance the controller by {seconds} s")
+        end = self.now + seconds
+        cycle = self.profile.control_cycle
+        due = math.floor(end / cycle + _CYCLE_EPSILON)
+        if abs(end - due * cycle) <= _CYCLE_EPSILON * cycle:
+            end = due * cycle  # snap to the cycle: no drift from adding up many small steps
+        while self.cycles_done < due:
+            self.cycles_done += 1
+            self.now = self.cycles_done * cycle  # what the cycle's observers see
+            self.run_cycle(cycle)
+        self.now = end
+
+    def run_cycle(self, dt: float) -> None:
+        """One control cycle, dt after the last: advance the motion, command the backend, read it back."""
+        active = self.active
+        if active is None and self.queue and not self.paused and self.servo_on and not self.alarms:
+            active = self.active = self.queue.popleft()
+            if active.is_gripper:
+                active.start(self.gripper_setpoint)
+            else:
+                active.start()
+            if self.on_motion_start is not None:
+                self.on_motion_start()
+        if active is not None:
+            if active.is_gripper:
+                self.gripper_setpoint = active.advance(dt)
+            else:
+                self.setpoint = active.advance(dt)
+        self.backend.command(self.setpoint, self.gripper_setpoint)
+        self.backend.step(dt)
+        self.joints, self.gripper = self.backend.feedback()
+        if active is not None:
+            if active.is_gripper:
+                active.observe(self.gripper, dt)
+            if active.done:
+                self.active = None
+                if self.servo_off_pending:  # servoOFF while moving: off now that the arm has braked
+                    self.servo_off_pending = False
+                    self.backend.set_servo(False)
+        for alarm in self.backend.poll_alarms():
+            self.raise_alarm(alarm)
+        self._check_tracking()
+        if self.on_cycle is not None:
+            self.on_cycle()
+
+    def _check_tracking(self) -> None:
+        """An arm that lags its setpoint by more than the profile's bound raises an alarm."""
+        bound = self.profile.planner.tracking_error_limit
+        errors = [abs(a - b) for a, b in zip(self.joints, self.setpoint)]
+        worst = max(errors)
+        if worst > bound and not self.alarms:
+            n = errors.index(worst) + 1
+            self.raise_alarm(Alarm(ALARM_TRACKING, AlarmType.FAULT,
+                                   f"tracking error: J{n} is {fmt(worst)} degrees from its setpoint (bound {fmt(bound)})"))
+
+    # ---- what the Controller reads -------------------------------------------------------------
+
+    def is_idle(self) -> bool:
+        """Nothing queued and the arm at rest."""
+        return not self.queue and self.active is None
+
+    def is_paused(self) -> bool:
+        return self.paused
+
+    def is_moving(self) -> bool:
+        """Moving, or about to: a motion runs, or one is queued and will start at the next cycle."""
+        active = self.active
+        if active is not None:
+            return active.started and not active.at_rest
+        return bool(self.queue) and not self.paused and self.servo_on and not self.alarms
+
+    def queue_length(self) -> int:
+        """Motions queued and not finished, the one running included."""
+        return len(self.queue) + (self.active is not None)
+
+    def queued_end(self) -> tuple[float, ...]:
+        """Where the next queued motion starts: the end of the last arm motion in the queue,
+        or the commanded position when nothing is queued."""
+        for motion in reversed(self.queue):
+            if not motion.is_gripper:
+                return motion.end_joints
+        if self.active is not None and not self.active.is_gripper:
+            return self.active.end_joints
+        return self.setpoint
+
+    def state_bits(self) -> int:
+        flags = (
+            (self.servo_on or self.servo_off_pending, STATE_SERVO_ON),
+            (self.is_moving(), STATE_MOVING),
+            (bool(self.alarms), STATE_ALARM),
+            (self.queue_length() >= self.profile.queue_capacity, STATE_QUEUE_FULL),
+            (self.paused, STATE_PAUSED),
+        )
+        return sum(bit for on, bit in flags if on)
+
+    # ---- what the Controller commands ---------------------------------------------------------
+
+    def enqueue(self, motion: Motion) -> None:
+        self.queue.append(motion)
+
+    def raise_alarm(self, alarm: Alarm) -> None:
+        """Stop the arm where it is (no braking along the path: something is wrong), discard
+        the queue and list the alarm; motion commands give STATUS_ERR until clearAlarms."""
+        self.queue.clear()
+        self.active = None
+        self.paused = False
+        self.setpoint = tuple(self.joints)
+        self.gripper_setpoint = self.gripper
+        self.alarms.append(alarm)
+
+    def clear_alarms(self) -> None:
+        self.alarms.clear()
+
+    def pause(self) -> None:
+        self.paused = True
+        if self.active is not None:
+            self.active.brake(stopping=False)
+
+    def resume(self) -> bool:
+        """False when not paused."""
+        if not self.paused:
+            return False
+        self.paused = False
+        if self.active is not None:
+            self.active.resume()
+        return True
+
+    def stop(self) -> None:
+        """Stop, servo off and alarms end the motion and the queue, and with them a pause:
+        nothing is left to resume. A moving arm brakes on its path first."""
+        self.queue.clear()
+        if self.active is not None:
+            self.active.brake(stopping=True)
+            if self.active.done:
+                self.active = None
+        self.gripper_setpoint = self.gripper  # the gripper stops where it is
+        self.paused = False
+
+    def servo(self, on: bool) -> None:
+        if on:
+            hold = self.backend.set_servo(True)
+            if hold is not None:  # a real arm: hold where it is, not where it was last told to be
+                self.setpoint = tuple(hold)
+            self.servo_on = True
+            self.servo_off_pending = False
+            return
+        self.stop()  # a moving arm is stopped first (CONTROLLER.md §5)
+        self.servo_on = False
+        self.servo_off_pending = self.active is not None
+        if not self.servo_off_pending:
+            self.backend.set_servo(False)
+
+    def close(self) -> None:
+        self.backend.close()
