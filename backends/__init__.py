@@ -9,6 +9,8 @@ from __future__ import annotations
 from mciscript.backends.base import Backend, BackendError
 
 NAMES = ("kinematic", "sim", "serial")
+# A real arm's time is the wall clock's: it always runs under the control loop.
+REAL_ARMS = frozenset({"serial"})
 
 
 def open_backend(name: str, profile, **options) -> Backend:
@@ -20,8 +22,10 @@ def open_backend(name: str, profile, **options) -> Backend:
     if name == "sim":
         from mciscript.backends.sim import SimBackend, read_scene
 
-        scene = read_scene(options["scene"]) if options.get("scene") else ()
-        return SimBackend(profile, gui=bool(options.get("gui")), scene=scene)
+        scene = options.get("scene") or ()
+        if isinstance(scene, str):  # a path; a caller that read it already passes the boxes
+            scene = read_scene(scene)
+        return SimBackend(profile, gui=bool(options.get("gui")), scene=tuple(scene))
     if name == "serial":
         from mciscript.backends.serial import SerialBackend
 
@@ -29,4 +33,4 @@ def open_backend(name: str, profile, **options) -> Backend:
     raise BackendError(f"unknown backend '{name}' (the backends are {', '.join(NAMES)})")
 
 
-__all__ = ["Backend", "BackendError", "NAMES", "open_backend"]
+__all__ = ["Backend", "BackendError", "NAMES", "REAL_ARMS", "open_backend"]

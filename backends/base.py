@@ -15,8 +15,12 @@ from mciscript.mcitypes import Alarm
 
 class Backend:
     name = "backend"
-    # True when time is the wall clock's (a real arm): the controller is then paced to it.
-    realtime = False
+    # True when the backend integrates physics in each cycle (the simulator): on the wall clock a
+    # late cycle is then made up by running every missed one, not by one longer step.
+    physics_steps = False
+    # True when the feedback of a cycle is read right after its setpoint went out (a real arm):
+    # it shows the arm answering the setpoint of the cycle before, which the tracking check uses.
+    feedback_lags_a_cycle = False
 
     def __init__(self, profile):
         self.profile = profile

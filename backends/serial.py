@@ -124,7 +124,7 @@ class Bus:
 
 class SerialBackend(Backend):
     name = "serial"
-    realtime = True
+    feedback_lags_a_cycle = True
 
     def __init__(self, profile, port: str | None):
         super().__init__(profile)

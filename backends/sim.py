@@ -48,6 +48,7 @@ def _import_pybullet():
 
 class SimBackend(Backend):
     name = "sim"
+    physics_steps = True
 
     def __init__(self, profile, gui: bool = False, scene: tuple[Box, ...] = ()):
         super().__init__(profile)
@@ -57,7 +58,6 @@ class SimBackend(Backend):
         from mciscript.planner.kinematics import urdf_path
 
         self.p = pybullet
-        self.realtime = gui
         self._gui = gui
         if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             # PyBullet would end the whole process from its C code ("cannot connect to X server")

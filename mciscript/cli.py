@@ -287,7 +287,7 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
             try:
                 outputs.finish(program.source.name, stderr)
             finally:
-                controller.backend.close()
+                controller.close()
 
 
 class _Outputs:
@@ -435,11 +435,14 @@ def _scene_beside(program: str | None, backend: str) -> str | None:
 
 
 def _open_session(options, stderr: TextIO):
-    """The controller and the clock for the chosen backend, or an exit code."""
-    from mciscript.backends import BackendError, open_backend
-    from mciscript.backends.scene import SceneError
+    """The controller and the clock for the chosen backend, or an exit code.
+
+    On simulated time the backend and the motion kernel are objects of this process; on the wall
+    clock (a real arm, --realtime, --gui, the REPL) they run in the control loop's own process."""
+    from mciscript.backends import REAL_ARMS, BackendError, open_backend
+    from mciscript.backends.scene import SceneError, read_scene
     from mciscript.controller import Controller
-    from mciscript.controller.clock import SimulatedClock, WallClock
+    from mciscript.controller.clock import LoopClock, SimulatedClock
     from mciscript.planner.planner import Planner
     from mciscript.profile import ProfileError, load_profile
 
@@ -450,23 +453,40 @@ def _open_session(options, stderr: TextIO):
     if options.backend == "serial" and profile.serial is None:
         raise UsageError(f"mci: the {profile.name} profile has no [serial] table: it does not say how to drive "
                          "real servos (the shipped crane_x7 does; see docs/serial.md)")
-    scene = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
+    scene_path = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
+    try:
+        scene = read_scene(scene_path) if scene_path else ()
+    except SceneError as e:  # an input file of the user's, like the profile
+        raise UsageError(f"mci: {e}") from None
     try:
         planner = Planner(profile)  # loads the robot model: a broken one is found before anything starts
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND
+
+    def start_backend():
+        return open_backend(options.backend, profile, port=options.port, gui=options.gui, scene=scene)
+
+    wall_clock = options.realtime or options.gui or options.backend in REAL_ARMS
     try:
-        backend = open_backend(options.backend, profile, port=options.port, gui=options.gui, scene=scene)
-    except SceneError as e:  # an input file of the user's, like the profile
-        raise UsageError(f"mci: {e}") from None
+        if wall_clock:
+            from mciscript.controller.loop import KernelClient
+
+            _import_backend_module(options.backend)  # before the fork: the loop's process imports nothing
+            controller = Controller(profile, planner=planner, kernel=KernelClient(profile, start_backend))
+        else:
+            controller = Controller(profile, start_backend(), planner)
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND
-    controller = Controller(profile, backend, planner)
-    realtime = options.realtime or options.gui or backend.realtime
-    clock = WallClock(controller) if realtime else SimulatedClock(controller)
+    clock = LoopClock(controller) if wall_clock else SimulatedClock(controller)
     return controller, clock
+
+
+def _import_backend_module(name: str) -> None:
+    import importlib
+
+    importlib.import_module(f"mciscript.backends.{name}")  # each backend's module has its name
 
 
 def _read_program(path: str):
@@ -567,7 +587,7 @@ def cmd_repl(options, stdout: TextIO, stderr: TextIO) -> int:
         try:
             outputs.finish("mci repl", stderr)
         finally:
-            controller.backend.close()
+            controller.close()
     return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
 
 

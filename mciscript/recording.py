@@ -75,6 +75,7 @@ class Recorder:
 
     def finish(self) -> None:
         """The last row: the state at the end (at rest, after a stop), whatever the decimation."""
+        self.controller.deliver_cycles()
         if not self.rows or self.rows[-1].time < self.controller.now:
             self.write_row(self.controller)
 

@@ -13,7 +13,7 @@ import math
 import pytest
 
 from mciscript.commands import COMMANDS
-from mciscript.controller import Controller, MciController, SimulatedClock, WallClock, command_names
+from mciscript.controller import Controller, MciController, SimulatedClock, command_names
 from mciscript.controller.settings import fmt
 from mciscript.mcitypes import (
     FREE,
@@ -573,38 +573,6 @@ def test_wait_refuses_negative_time(panda):
         SimulatedClock(panda).wait(-0.5)
 
 
-class FakeWallTime:
-    """A monotonic clock that moves only when slept on."""
-
-    def __init__(self):
-        self.t = 100.0
-
-    def monotonic(self):
-        return self.t
-
-    def sleep(self, seconds):
-        self.t += seconds
-
-
-def test_wall_clock_follows_the_wall_time(panda):
-    wall = FakeWallTime()
-    clock = WallClock(panda, monotonic=wall.monotonic, sleep=wall.sleep)
-    clock.wait(0.5)
-    assert clock.now() == pytest.approx(0.5)
-    wall.t += 0.15  # time spent running statements counts too
-    assert clock.now() == pytest.approx(0.65)
-    wall.t += 5.0  # a long stall is made up only in part: the program runs in slow motion
-    assert clock.now() == pytest.approx(0.85)
-    assert clock.sync().id == OK
-    queue_a_long_motion(panda)
-    result = clock.sync(0.1)
-    assert result.id == STATUS_ERR and "timed out after 0.1 s" in result.comment
-    assert clock.now() == pytest.approx(0.95)
-    panda.pause()
-    assert clock.sync().comment == "the arm is paused: resume before sync"
-    clock.drain()
-
-
 # --- number formatting in comments ------------------------------------------------------
 
 
@@ -618,20 +586,3 @@ def test_wall_clock_follows_the_wall_time(panda):
 )
 def test_fmt(value, text):
     assert fmt(value) == text
-
-
-def test_wall_clock_on_a_machine_slower_than_real_time_runs_in_slow_motion(panda):
-    """Each control cycle takes 3 ms of wall time here: a wait still ends at its own time."""
-    wall = FakeWallTime()
-    original = panda.advance
-
-    def slow_advance(seconds):
-        wall.t += 3 * seconds
-        original(seconds)
-
-    panda.advance = slow_advance
-    clock = WallClock(panda, monotonic=wall.monotonic, sleep=wall.sleep)
-    queue_a_long_motion(panda)
-    clock.wait(0.5)
-    assert panda.now == pytest.approx(0.5)
-    assert panda.is_moving()  # the 1.7 s move did not run away to its end

@@ -151,13 +151,18 @@ def test_a_record_through_a_dangling_link_creates_its_target_and_keeps_the_link(
 
 
 def test_the_repl_closes_its_backend_at_the_end(tmp_path, monkeypatch):
-    from mciscript.backends.kinematic import KinematicBackend
+    from mciscript.backends.dynamixel import servo_bus
 
-    closed = []
-    monkeypatch.setattr(KinematicBackend, "close", lambda self: closed.append(True))
-    monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
-    assert main(["repl", "--backend", "kinematic"], io.StringIO(), io.StringIO()) == 0
-    assert closed == [True]  # on a serial arm this applies the profile's on_exit
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    servo_bus.register_bus("repl_closes", servos)
+    try:
+        monkeypatch.setattr("sys.stdin", io.StringIO("servoON\nmovePTPJointRel [10, 0, 0, 0, 0, 0, 0]\nsync\n"))
+        out, err = io.StringIO(), io.StringIO()
+        code = main(["repl", "--backend", "serial", "--robot", "crane_x7", "--port", "dxlsim://repl_closes"], out, err)
+        assert code == 0, err.getvalue()
+    finally:
+        servo_bus.unregister_bus("repl_closes")
+    assert servos.ports_closed == 1  # closing the backend is what applies the profile's on_exit
 
 
 def test_an_output_would_not_overwrite_an_included_file(tmp_path):

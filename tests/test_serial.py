@@ -121,15 +121,21 @@ def test_a_wrong_servo_model_is_a_clear_error(tmp_path, bus):
     assert code == 4 and "servo 3 (J2) is a XM430-W350 (model 1020); the crane_x7 profile expects a XM540-W270" in err
 
 
+# Waits for the first alarm (the control loop reads the servos every cycle), however long it takes.
+UNTIL_AN_ALARM = "getActiveAlarm -> a\nwhile len(a) == 0 {\n    wait 0.01\n    getActiveAlarm -> a\n}\n"
+
+
 def test_a_hardware_error_raises_an_alarm_naming_the_cause(tmp_path, bus):
     servos, url = bus
-    program = "servoON\nmovePTPJointRel [30, 0, 0, 0, 0, 0, 0]\nwait 0.2\ntry sync\nprint rc.name\ngetActiveAlarm -> a\nprint a[0].description\n"
+    program = ("servoON\ntry movePTPJointRel [30, 0, 0, 0, 0, 0, 0]\n" + UNTIL_AN_ALARM +
+               "try sync\nprint rc.name\nprint a[0].description\ntry movePTPJointRel [1, 0, 0, 0, 0, 0, 0]\nprint rc.name\n")
     servos[6].inject_hardware_error(1 << 5)  # overload on J5's servo
     code, out, err = run(tmp_path, url, program)
     assert code == 0, err
     lines = out.splitlines()
     assert lines[0] == "STATUS_ERR"
     assert "servo 6 (J5) reports a hardware error" in lines[1] and "overload" in lines[1].lower()
+    assert lines[2] == "STATUS_ERR"  # no motion until clearAlarms
 
 
 def test_a_servo_that_stops_answering_raises_an_alarm_and_the_arm_stops(tmp_path, bus, monkeypatch):
@@ -152,12 +158,23 @@ def test_a_servo_that_stops_answering_raises_an_alarm_and_the_arm_stops(tmp_path
     assert out.splitlines() == ["STATUS_ERR", "servo 7 (J6) does not answer (after 2 retries)", "true true"]
 
 
-def test_crc_errors_are_retried_and_the_program_completes(tmp_path, bus):
+def test_crc_errors_are_retried_and_the_program_completes(tmp_path, bus, monkeypatch):
+    """One answer in seven has a wrong CRC (never the retry of one: at random, three in a row
+    would rightly be an alarm, and whether that happens would depend on how many cycles ran)."""
     servos, url = bus
-    for servo in servos.servos.values():
-        servo.corrupt_probability = 0.05
+    original = servos.receive
+    corrupted = []
+
+    def receive(data):
+        answer = original(data)
+        if answer and len(corrupted) < 1000 and (len(servos.instructions) % 7 == 0):
+            corrupted.append(True)
+            answer = answer[:-1] + bytes([answer[-1] ^ 0xFF])
+        return answer
+
+    monkeypatch.setattr(servos, "receive", receive)
     code, out, err = run(tmp_path, url, MOVE)
-    assert sum(servo.replies_corrupted for servo in servos.servos.values()) > 10  # and each was asked again
+    assert len(corrupted) > 10  # and each was asked again
     assert code == 0, err
 
 
@@ -226,41 +243,25 @@ def dxl_packets(data: bytes):
     return reader.packets()
 
 
-def closes_of_the_port(monkeypatch) -> list[bool]:
-    from mciscript.backends.dynamixel import protocol_dxlsim
-
-    closed = []
-    original = protocol_dxlsim.Serial.close
-
-    def close(self):
-        closed.append(True)
-        original(self)
-
-    monkeypatch.setattr(protocol_dxlsim.Serial, "close", close)
-    return closed
-
-
 # READ: Torque Enable in the configuration; WRITE: the Bus Watchdog; SYNC_READ: where the arm is.
 @pytest.mark.parametrize("instruction", [dxl.READ, dxl.WRITE, dxl.SYNC_READ], ids=["READ", "WRITE", "SYNC_READ"])
 def test_a_servo_that_stops_answering_during_start_up_is_a_clear_error(tmp_path, bus, monkeypatch, instruction):
     servos, url = bus
     silent_from(monkeypatch, servos, 7, instruction)
-    closed = closes_of_the_port(monkeypatch)
     code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
     assert code == 4, err
     assert "servo 7 (J6) does not answer at start-up (after 2 retries)" in err
     assert "internal error" not in err and out == ""
-    assert closed
+    assert servos.ports_closed == 1
 
 
 def test_a_start_up_setting_the_servo_refuses_is_a_clear_error(tmp_path, bus, monkeypatch):
     servos, url = bus
     servos[9]["Current Limit"] = 10  # the profile's 200 mA grip is 74 units
-    closed = closes_of_the_port(monkeypatch)
     code, out, err = run(tmp_path, url, 'servoON\nprint "moved"\n')
     assert code == 4, err
     assert "servo 9 (the gripper) refuses Goal Current = 74 (data limit error) at start-up" in err
-    assert out == "" and closed
+    assert out == "" and servos.ports_closed == 1
 
 
 def test_a_joint_that_reads_outside_its_range_at_start_up_stops_before_anything_moves(tmp_path, bus):

@@ -56,6 +56,8 @@ class Serial(SerialBase):
         self._reconfigure_port()
 
     def close(self):
+        if self.is_open and self.bus is not None:
+            self.bus.port_closed()
         self.is_open = False
         super().close()
 

@@ -559,8 +559,13 @@ class ServoBus:
         self.instructions: list[p.Packet] = []  # every packet the host sent, parsed
         self.wire_seconds = 0.0  # time of all bytes on the wire at the baud rate
         self.delay_seconds = 0.0  # time of the servos' return delays
+        self.ports_closed = 0  # ports on this bus (dxlsim://) that were closed
         for servo in servos:
             self.add(servo)
+
+    def port_closed(self) -> None:
+        """A port on this bus (dxlsim://) was closed."""
+        self.ports_closed += 1
 
     def add(self, servo: SimulatedServo) -> SimulatedServo:
         with self.lock:
@@ -840,20 +845,131 @@ def crane_x7_bus(clock=None, **options) -> ServoBus:
 
 
 # Buses a `dxlsim://NAME` URL opens instead of making a new arm (see protocol_dxlsim).
-_REGISTERED: dict[str, ServoBus] = {}
+_REGISTERED: dict[str, _BusLink] = {}
 
 
 def register_bus(name: str, bus: ServoBus) -> None:
-    """Let `dxlsim://name` open this bus (a test's, with faults set up) rather than a new one."""
-    _REGISTERED[name.lower()] = bus
+    """Let `dxlsim://name` open this bus (a test's, with faults set up) rather than a new one,
+    in this process and in the processes it forks afterwards (the control loop's)."""
+    unregister_bus(name)
+    _REGISTERED[name.lower()] = _BusLink(bus)
 
 
 def unregister_bus(name: str) -> None:
-    _REGISTERED.pop(name.lower(), None)
+    link = _REGISTERED.pop(name.lower(), None)
+    if link is not None:
+        link.close()
 
 
-def registered_bus(name: str) -> ServoBus | None:
-    return _REGISTERED.get(name.lower())
+def registered_bus(name: str):
+    """The bus registered as name: the ServoBus itself in the process that registered it; in a
+    process forked from it, a stand-in whose `receive` is answered by that ServoBus. None when
+    nothing is registered."""
+    link = _REGISTERED.get(name.lower())
+    if link is None:
+        return None
+    return link.bus if os.getpid() == link.owner else link.remote()
+
+
+class _BusLink:
+    """A registered bus and a socket pair to it, made before any fork: a process forked later
+    (the control loop's) sends each write over it and blocks for the answer, so the bus it
+    drives is the one the test set up and looks at, and a write is still answered at once as
+    far as the port's reader can tell. One forked process at a time may use it."""
+
+    def __init__(self, bus: ServoBus):
+        import socket
+
+        self.bus = bus
+        self.owner = os.getpid()
+        self._ours, self._theirs = socket.socketpair()
+        self._thread = threading.Thread(target=self._serve, name="dxlsim link", daemon=True)
+        self._thread.start()
+
+    def remote(self) -> _RemoteBus:
+        return _RemoteBus(self._theirs, self.bus)
+
+    def close(self) -> None:
+        for end in (self._theirs, self._ours):
+            try:
+                end.close()
+            except OSError:
+                pass
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                frame = _read_frame(self._ours)
+            except OSError:
+                return
+            if frame is None:
+                return
+            kind, payload = frame[:1], frame[1:]
+            if kind == b"B":
+                self.bus.baudrate = int(payload) if payload else None
+                answer = b""
+            elif kind == b"C":
+                self.bus.port_closed()
+                answer = b""
+            else:
+                answer = self.bus.receive(payload)
+            try:
+                _write_frame(self._ours, answer)
+            except OSError:
+                return
+
+
+class _RemoteBus:
+    """A registered bus as a forked process sees it: writes go to the bus in the process that
+    registered it. `servos` and `clock` are that process's at the fork (for the URL's options)."""
+
+    def __init__(self, end, bus: ServoBus):
+        self._end = end
+        self.servos = bus.servos
+        self.clock = bus.clock
+        self._baudrate = bus.baudrate
+
+    def receive(self, data: bytes) -> bytes:
+        _write_frame(self._end, b"R" + bytes(data))
+        answer = _read_frame(self._end)
+        if answer is None:
+            raise OSError(errno.EPIPE, "the simulated bus's process has gone")
+        return answer
+
+    @property
+    def baudrate(self):
+        return self._baudrate
+
+    def port_closed(self) -> None:
+        _write_frame(self._end, b"C")
+        _read_frame(self._end)
+
+    @baudrate.setter
+    def baudrate(self, value) -> None:
+        self._baudrate = value
+        _write_frame(self._end, b"B" + (str(value).encode() if value else b""))
+        _read_frame(self._end)
+
+
+def _write_frame(sock, data: bytes) -> None:
+    sock.sendall(len(data).to_bytes(4, "little") + data)
+
+
+def _read_frame(sock) -> bytes | None:
+    header = _read_exactly(sock, 4)
+    if header is None:
+        return None
+    return _read_exactly(sock, int.from_bytes(header, "little")) or b""
+
+
+def _read_exactly(sock, n: int) -> bytes | None:
+    data = bytearray()
+    while len(data) < n:
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return bytes(data)
 
 
 # --- On a pseudo-terminal ---------------------------------------------------------

@@ -1,11 +1,11 @@
 """The controller layer: the MCI surface (39 commands), state, alarms, settings and time.
 
 The interpreter talks to a `Controller` through the `MciController` protocol
-and lets time pass through a clock (`SimulatedClock` or `WallClock`).
+and lets time pass through a clock (`SimulatedClock`, or on the wall clock `LoopClock`).
 """
 
-from mciscript.controller.clock import Clock, SimulatedClock, WallClock
+from mciscript.controller.clock import Clock, LoopClock, SimulatedClock
 from mciscript.controller.controller import Controller
 from mciscript.controller.protocol import MciController, command_names
 
-__all__ = ["Clock", "Controller", "MciController", "SimulatedClock", "WallClock", "command_names"]
+__all__ = ["Clock", "Controller", "MciController", "LoopClock", "SimulatedClock", "command_names"]

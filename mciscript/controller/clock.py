@@ -2,9 +2,10 @@
 
 The interpreter's `wait`, `sync` and the end of a program go through a clock.
 `SimulatedClock` advances the controller as fast as the machine allows, so a
-program gives the same output every time; `WallClock` paces it to the wall
-clock (`--realtime`, `--gui`, the serial backend). Both have the same methods:
-`now()`, `wait(seconds)`, `sync(timeout)` and `drain()`.
+program gives the same output every time; `LoopClock` is the wall clock of the
+control loop, whose own process runs the cycles (`--realtime`, `--gui`, the
+serial backend, the REPL). Both have the same methods: `now()`,
+`wait(seconds)`, `sync(timeout)` and `drain()`.
 
 A clock may have a time limit (`mci run --time-limit`): when time would have
 to pass beyond it (a `wait` that ends later, a `sync` or the end of a program
@@ -17,16 +18,12 @@ exactly is not an error.
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable
 
 from mciscript.controller.controller import Controller
 from mciscript.controller.settings import fmt
 from mciscript.mcitypes import RID_OK, STATUS_ERR, VALUE_ERR, ReturnId
 
 PAUSED = ReturnId(STATUS_ERR, "the arm is paused: resume before sync")
-WALL_STEP = 0.005  # seconds a WallClock sleeps at most before it lets the controller catch up
-MAX_BACKLOG = 0.2  # seconds of wall time a WallClock makes up at once
 _TIME_EPSILON = 1e-12  # simulated seconds left over from float rounding, not worth another step
 
 
@@ -99,6 +96,9 @@ class Clock:
             self._pass_time(self._left_before_limit(step))
             if not self.controller.is_idle():
                 self._check_time_limit()
+        return self._after_sync()
+
+    def _after_sync(self) -> ReturnId:
         alarms = self.controller.getActiveAlarm()[1]
         if alarms:  # the queue is empty because an alarm stopped the arm, not because it arrived
             return ReturnId(STATUS_ERR, f"an alarm is active ({alarms[0].description}): call clearAlarms first")
@@ -136,56 +136,43 @@ class SimulatedClock(Clock):
         return self.controller.control_cycle
 
 
-class WallClock(Clock):
-    """Wall-clock time: the controller is advanced by the time that really passed,
-    in small sleeps while waiting, and catches up whenever the clock is asked.
+class LoopClock(Clock):
+    """The wall clock of the control loop (mciscript.controller.loop): the kernel's process
+    keeps the time and runs the cycles; `wait`, `sync` and `drain` are answered by it when
+    their time comes, and block here without spinning meanwhile. A simulating backend that
+    cannot keep up runs in slow motion: its time is the simulation's."""
 
-    A machine too slow to simulate in real time (a software-rendered --gui window)
-    runs in slow motion: at most MAX_BACKLOG seconds of wall time are made up at
-    once; the rest is dropped. (Counting the time spent catching up as more time to
-    catch up would make the program's time run away.)"""
-
-    def __init__(
-        self,
-        controller: Controller,
-        *,
-        monotonic: Callable[[], float] = time.monotonic,
-        sleep: Callable[[float], None] = time.sleep,
-    ) -> None:
+    def __init__(self, controller: Controller) -> None:
         self.controller = controller
-        self._monotonic = monotonic
-        self._sleep = sleep
-        self._last = monotonic()
+        self.kernel = controller.kernel
 
     def now(self) -> float:
-        self._catch_up()
-        return self.controller.now
+        return self.kernel.now
 
     def wait(self, seconds: float) -> None:
-        """Let `seconds` pass on the controller, no faster than the wall (ValueError if negative or not finite)."""
+        """Let `seconds` pass (ValueError if negative or not finite)."""
         _check_duration(seconds)
-        left = self._left_before_limit(seconds)
-        target = self.controller.now + left
-        self._catch_up(limit=left)
-        while (remaining := target - self.controller.now) > _TIME_EPSILON:
-            self._sleep(min(remaining, WALL_STEP))
-            self._catch_up(limit=target - self.controller.now)
+        now = self.kernel.now
+        left = min(seconds, max(0.0, self.time_limit - now))
+        self.kernel.wait_until(now + left)
         if seconds - left > _TIME_EPSILON:
             self._check_time_limit()
 
-    def _pass_time(self, seconds: float) -> None:
-        self._sleep(seconds)
-        self._catch_up()
+    def sync(self, timeout: float | None = None) -> ReturnId:
+        problem = _check_timeout(timeout)
+        if problem:
+            return problem
+        timeout_at = math.inf if timeout is None else self.kernel.now + timeout
+        outcome = self.kernel.sync(min(timeout_at, self.time_limit))
+        if outcome == "paused":
+            return PAUSED
+        if outcome == "deadline":
+            if timeout_at <= self.time_limit:
+                return _timed_out(timeout)
+            self._check_time_limit()
+        return self._after_sync()
 
-    def _step(self) -> float:
-        return max(WALL_STEP, self.controller.control_cycle)
-
-    def _catch_up(self, limit: float | None = None) -> None:
-        """Advance the controller by the wall time since the last catch-up (at most MAX_BACKLOG)."""
-        now = self._monotonic()
-        elapsed = min(now - self._last, MAX_BACKLOG)
-        if limit is not None:
-            elapsed = min(elapsed, limit)
-        if elapsed > 0:
-            self.controller.advance(elapsed)
-        self._last = self._monotonic()  # the time this took is not time to make up
+    def drain(self) -> None:
+        """The end of a program: let the queued motion finish; return at once while paused."""
+        if self.kernel.sync(self.time_limit) == "deadline":
+            self._check_time_limit()

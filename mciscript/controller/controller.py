@@ -90,6 +90,14 @@ class Controller:
         """Release the backend (and on the wall clock end the kernel's process)."""
         self.kernel.close()
 
+    def deliver_cycles(self) -> None:
+        """On the wall clock, hand the observers the cycles the kernel has reported so far (they
+        get them while the program waits, and when this is called); on simulated time they
+        already have them."""
+        deliver = getattr(self.kernel, "deliver_pending", None)
+        if deliver is not None:
+            deliver()
+
     @property
     def now(self) -> float:
         """The controller's time in seconds since it started."""

@@ -81,6 +81,7 @@ class MotionKernel:
 
     def run_cycle(self, dt: float) -> None:
         """One control cycle, dt after the last: advance the motion, command the backend, read it back."""
+        previous = self.setpoint
         active = self.active
         if active is None and self.queue and not self.paused and self.servo_on and not self.alarms:
             active = self.active = self.queue.popleft()
@@ -108,14 +109,21 @@ class MotionKernel:
                     self.backend.set_servo(False)
         for alarm in self.backend.poll_alarms():
             self.raise_alarm(alarm)
-        self._check_tracking()
+        self._check_tracking(previous)
         if self.on_cycle is not None:
             self.on_cycle()
 
-    def _check_tracking(self) -> None:
-        """An arm that lags its setpoint by more than the profile's bound raises an alarm."""
+    def _check_tracking(self, previous: tuple[float, ...]) -> None:
+        """An arm that lags its setpoint by more than the profile's bound raises an alarm.
+
+        On a real arm (feedback_lags_a_cycle) a reading taken right after a setpoint went out may
+        show the arm anywhere between that setpoint and the one before, depending on how soon
+        it came: the error is the distance from that span. Elsewhere it is from the setpoint."""
         bound = self.profile.planner.tracking_error_limit
-        errors = [abs(a - b) for a, b in zip(self.joints, self.setpoint)]
+        if self.backend.feedback_lags_a_cycle:
+            errors = [_outside(q, a, b) for q, a, b in zip(self.joints, previous, self.setpoint)]
+        else:
+            errors = [abs(a - b) for a, b in zip(self.joints, self.setpoint)]
         worst = max(errors)
         if worst > bound and not self.alarms:
             n = errors.index(worst) + 1
@@ -221,3 +229,9 @@ class MotionKernel:
 
     def close(self) -> None:
         self.backend.close()
+
+
+def _outside(q: float, a: float, b: float) -> float:
+    """How far q lies outside the span from a to b."""
+    low, high = (a, b) if a <= b else (b, a)
+    return low - q if q < low else q - high if q > high else 0.0

@@ -1,0 +1,621 @@
+"""The control loop: the motion kernel in a process of its own, on the wall clock.
+
+Whenever time is the wall clock's (the serial backend, `--realtime`, `--gui`,
+`mci repl`), the backend belongs to a child process that runs a MotionKernel
+at the profile's control cycle, whatever the interpreter, the planner or the
+prompt is doing: they run in the parent, in another process, so neither the
+GIL nor a long planning call can delay a cycle. The parent's Controller
+plans motions and sends them, already planned, to the kernel; it reads state
+and sends pause, stop and servo commands, each a request answered between two
+cycles. Why a process and not a thread: docs/controller.md, "The control loop".
+
+The protocol, over one socket pair (multiprocessing Connections, pickled tuples):
+- parent to kernel: (seq, operation, args); operations are in `_Loop.OPERATIONS`;
+- kernel to parent: ("reply", seq, ok, value), or ("samples", [...]) with the
+  cycles the parent's observers (a --record, a --movie) have not seen yet.
+`wait_until`, `sync` and `drain` are answered when their condition holds, not at
+once; the parent blocks in select meanwhile, so Ctrl-C interrupts it cleanly.
+
+Each cycle's setpoint is the trajectory at the moment the cycle runs: a late
+cycle evaluates the path at its own time, so it never makes a step in the path.
+A backend that integrates physics (the simulator) instead runs every missed
+cycle, up to MAX_BACKLOG, so that the simulation stays stepped at its rate.
+
+When the parent goes away (killed with SIGKILL, say), the kernel sees the
+socket close, brakes the arm on its path, closes the backend and ends; if the
+kernel is killed too, the servos' own Bus Watchdog stops them (docs/serial.md).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable
+from multiprocessing import Pipe
+from multiprocessing.connection import Connection
+
+from mciscript.controller.kernel import MotionKernel
+from mciscript.errors import BackendError
+from mciscript.mcitypes import RID_OK
+
+MAX_BACKLOG = 0.2  # s of physics a simulating backend makes up at once; beyond it the run is in slow motion
+SAMPLE_PUSH_PERIOD = 0.05  # s between pushes of observed cycles while the parent waits
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class LoopEnded(BackendError):
+    """The kernel's process is gone (killed, or crashed)."""
+
+
+# ---- the parent's side --------------------------------------------------------------------------
+
+
+class KernelClient:
+    """The Controller's kernel when the kernel runs in its own process: the same methods as a
+    MotionKernel, each one request. `observers` (set by the Controller) gets the cycles the
+    kernel reports, when it has hooks to call."""
+
+    def __init__(self, profile, open_backend: Callable[[], object]) -> None:
+        """Start the kernel's process, which opens the backend with open_backend(); BackendError
+        (with the backend's own message) when it cannot."""
+        self.profile = profile
+        self.observers = None
+        self._observing = False
+        self._seq = 0
+        self._replies: dict[int, tuple[bool, object]] = {}
+        self._abandoned: set[int] = set()
+        self._pending: deque[Sample] = deque()  # cycles reported and not yet given to the observers
+        self._waiting = self._delivering = False
+        self._closed = False
+        parent_end, child_end = Pipe(duplex=True)
+        pid = os.fork()
+        if pid == 0:  # the kernel's process: it never returns from here
+            parent_end.close()
+            _kernel_process(child_end, profile, open_backend)
+        child_end.close()
+        self._conn, self.pid = parent_end, pid
+        ok, value = self._receive_reply(0)
+        if not ok:
+            self._reap()
+            raise BackendError(value)
+        self.t0 = value
+        self.backend = BackendStandIn(self)
+
+    # ---- requests ---------------------------------------------------------------------
+
+    def _call(self, operation: str, *args):
+        """Send one request and return its answer; observed cycles that arrive meanwhile go
+        to the observers. BackendError when the backend failed in the kernel."""
+        if self._closed:
+            raise LoopEnded("the control loop has ended")
+        wanted = self._wants_samples()
+        if wanted != self._observing:
+            self._observing = wanted
+            self._send(("observe", (wanted,)))
+        self._seq += 1
+        seq = self._seq
+        waiting = operation in ("wait_until", "sync") and not self._waiting
+        if waiting:
+            self._waiting = True
+            self.deliver_pending()
+        try:
+            self._send((operation, args), seq)
+            ok, value = self._receive_reply(seq)
+        finally:
+            if waiting:
+                self._waiting = False
+        if not ok:
+            kind, message = value
+            if kind == "backend":
+                raise BackendError(message)
+            raise RuntimeError(f"the control loop failed:\n{message}")
+        return value
+
+    def _wants_samples(self) -> bool:
+        observers = self.observers
+        return observers is not None and bool(observers.cycle_hooks or observers.motion_hooks)
+
+    def _send(self, request, seq: int = 0) -> None:
+        operation, args = request
+        with _signals_held():  # a Ctrl-C must not cut a message in half
+            try:
+                self._conn.send((seq, operation, args))
+            except OSError:
+                raise LoopEnded("the control loop ended unexpectedly") from None
+
+    def _receive_reply(self, seq: int) -> tuple[bool, object]:
+        """The answer to request seq. Messages are taken whole, with signals held, and handled
+        before a Ctrl-C is let through: no observed cycle is lost. A request left by an
+        exception (Ctrl-C in a sync) is given up: its answer is dropped when it comes."""
+        try:
+            while seq not in self._replies:
+                self._conn.poll(None)  # blocks in select: a signal interrupts it with nothing half-read
+                with _signals_held():
+                    self._take(self._receive())
+        except BaseException:
+            self._abandoned.add(seq)
+            raise
+        return self._replies.pop(seq)
+
+    def _receive(self):
+        try:
+            return self._conn.recv()
+        except (EOFError, OSError):
+            self._closed = True
+            raise LoopEnded("the control loop ended unexpectedly") from None
+
+    def _take(self, message) -> None:
+        kind = message[0]
+        if kind == "samples":
+            self._pending.extend(message[1])
+            if self._waiting:
+                self.deliver_pending()
+        elif kind == "crash":
+            self._closed = True
+            raise RuntimeError(f"the control loop failed:\n{message[1]}")
+        else:
+            _, got, ok, value = message
+            if got in self._abandoned:
+                self._abandoned.discard(got)
+            else:
+                self._replies[got] = (ok, value)
+
+    def deliver_pending(self) -> None:
+        """Hand the cycles reported so far to the observers. This happens while the parent waits
+        (wait, sync, the end of a program) and when asked, never in the middle of another call,
+        so an observer's own calls (a recorder reading the pose) do not interleave with them."""
+        observers = self.observers
+        if self._delivering or observers is None:
+            return
+        self._delivering = True
+        try:
+            while self._pending:
+                sample = self._pending.popleft()
+                view = CycleView(observers, sample)
+                if sample.started:
+                    observers._motion_started(view)
+                observers._cycle_done(view)
+        finally:
+            self._delivering = False
+
+    # ---- what a MotionKernel has --------------------------------------------------------
+
+    @property
+    def now(self) -> float:
+        return self._call("now")
+
+    joints = property(lambda self: self._call("get", "joints"))
+    gripper = property(lambda self: self._call("get", "gripper"))
+    setpoint = property(lambda self: self._call("get", "setpoint"))
+    gripper_setpoint = property(lambda self: self._call("get", "gripper_setpoint"))
+    servo_on = property(lambda self: self._call("get", "servo_on"))
+    alarms = property(lambda self: self._call("get", "alarms"))
+    cycles_done = property(lambda self: self._call("get", "cycles_done"))
+
+    def advance(self, seconds: float) -> None:
+        raise RuntimeError("the control loop runs on the wall clock: time is not advanced by hand")
+
+    def is_idle(self) -> bool:
+        return self._call("is_idle")
+
+    def is_paused(self) -> bool:
+        return self._call("is_paused")
+
+    def is_moving(self) -> bool:
+        return self._call("is_moving")
+
+    def queue_length(self) -> int:
+        return self._call("queue_length")
+
+    def queued_end(self) -> tuple[float, ...]:
+        return self._call("queued_end")
+
+    def state_bits(self) -> int:
+        return self._call("state_bits")
+
+    def enqueue(self, motion) -> None:
+        self._call("enqueue", motion)
+
+    def raise_alarm(self, alarm) -> None:
+        self._call("raise_alarm", alarm)
+
+    def clear_alarms(self) -> None:
+        self._call("clear_alarms")
+
+    def pause(self) -> None:
+        self._call("pause")
+
+    def resume(self) -> bool:
+        return self._call("resume")
+
+    def stop(self) -> None:
+        self._call("stop")
+
+    def servo(self, on: bool) -> None:
+        self._call("servo", on)
+
+    # ---- waiting, answered by the kernel when the time comes ---------------------------------
+
+    def wait_until(self, t: float) -> None:
+        """Return when the kernel's time reaches t."""
+        self._call("wait_until", t)
+
+    def sync(self, deadline: float) -> str:
+        """Return when the arm is idle ("idle"), paused with motion queued ("paused") or the
+        kernel's time reaches the deadline ("deadline")."""
+        return self._call("sync", deadline)
+
+    def drain(self, deadline: float) -> str:
+        """As sync, for the end of a program."""
+        return self._call("sync", deadline)
+
+    # ---- the end ---------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Close the backend in the kernel's process and end it. Safe to call twice."""
+        if self._closed:
+            self._reap()
+            return
+        try:
+            self._call("close")
+        except BackendError:
+            pass
+        finally:
+            self._closed = True
+            self._conn.close()
+            self._reap()
+
+    def _reap(self) -> None:
+        try:
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            pass
+
+
+class BackendStandIn:
+    """The backend as the parent sees it: its name and profile, and its other methods (render,
+    box_positions) called in the kernel's process."""
+
+    def __init__(self, client: KernelClient):
+        self._client = client
+        self.profile = client.profile
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        value = self._client._call("backend_attribute", name)
+        if value is not _CALLABLE:
+            return value
+        return lambda *args, **kwargs: self._client._call("backend_call", name, args, kwargs)
+
+    def close(self) -> None:
+        self._client.close()
+
+
+class CycleView:
+    """One control cycle as the kernel reported it, for the observers' hooks (the same names
+    as the Controller's)."""
+
+    def __init__(self, controller, sample: Sample):
+        self._controller = controller
+        self._sample = sample
+        self.profile = controller.profile
+        self.now = sample.now
+        self.setpoint = sample.setpoint
+        self.joints = sample.joints
+        self.gripper_setpoint = sample.gripper_setpoint
+        self.gripper_opening = sample.gripper
+
+    def getState(self):
+        return RID_OK, self._sample.state
+
+    def control_point_pose(self):
+        return self._controller.control_point_pose(self.joints)
+
+
+class Sample:
+    __slots__ = ("now", "setpoint", "joints", "gripper_setpoint", "gripper", "state", "started")
+
+    def __init__(self, kernel: MotionKernel, started: bool):
+        self.now = kernel.now
+        self.setpoint = kernel.setpoint
+        self.joints = kernel.joints
+        self.gripper_setpoint = kernel.gripper_setpoint
+        self.gripper = kernel.gripper
+        self.state = kernel.state_bits()
+        self.started = started
+
+    def __getstate__(self):
+        return tuple(getattr(self, name) for name in self.__slots__)
+
+    def __setstate__(self, state):
+        for name, value in zip(self.__slots__, state):
+            setattr(self, name, value)
+
+
+_CALLABLE = "<callable>"
+
+
+class _signals_held:
+    """Ctrl-C and SIGTERM are held back (and delivered after) while one message is sent or read."""
+
+    def __enter__(self):
+        self._old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+
+    def __exit__(self, *exc):
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._old)
+
+
+# ---- the kernel's process ----------------------------------------------------------------------
+
+
+def _kernel_process(conn: Connection, profile, open_backend) -> None:
+    """The child after the fork: open the backend, run the loop, and end without returning into
+    the parent's code (no atexit handlers, no flushing of the parent's buffers)."""
+    code = 0
+    try:
+        for sig in _SIGNALS:  # the parent decides: it stops the arm and then closes the loop
+            signal.signal(sig, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_SETMASK, set())
+        try:
+            backend = open_backend()
+        except BackendError as e:
+            conn.send(("reply", 0, False, str(e)))
+            return
+        _raise_priority()
+        loop = _Loop(MotionKernel(profile, backend), conn)
+        conn.send(("reply", 0, True, loop.t0))
+        loop.run()
+    except BaseException:  # noqa: BLE001 - a bug here must not run the parent's code in this process
+        code = 70
+        try:
+            conn.send(("crash", traceback.format_exc()))
+        except Exception:  # noqa: BLE001 - the parent is gone too
+            pass
+    finally:
+        os._exit(code)
+
+
+def _raise_priority() -> None:
+    """Run before the interpreter's process when both want the CPU, where the system allows it
+    (a higher priority needs privileges; without them the loop runs at the normal one)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+    except OSError:
+        pass
+
+
+class _Loop:
+    """The kernel's process: cycles on time, requests between them."""
+
+    OPERATIONS = frozenset({
+        "now", "get", "is_idle", "is_paused", "is_moving", "queue_length", "queued_end", "state_bits",
+        "enqueue", "raise_alarm", "clear_alarms", "pause", "resume", "stop", "servo",
+        "wait_until", "sync", "observe", "backend_attribute", "backend_call", "close",
+    })
+
+    def __init__(self, kernel: MotionKernel, conn: Connection):
+        self.kernel = kernel
+        self.conn = conn
+        self.cycle = kernel.profile.control_cycle
+        self.physics = getattr(kernel.backend, "physics_steps", False)
+        self.t0 = time.monotonic()
+        self.next_due = self.t0 + self.cycle
+        self.last_cycle = self.t0
+        self.waiter = None  # (seq, kind, argument): the one blocking request being waited on
+        self.samples: list[Sample] = []
+        self.observing = False
+        self.last_push = self.t0
+        self.failure: tuple[str, str] | None = None  # the backend failed: ("backend", message)
+        self.parent_gone = False
+        self.closing = False
+        kernel.on_motion_start = self._note_start
+        self._started = False
+
+    # ---- the loop --------------------------------------------------------------------------
+
+    def run(self) -> None:
+        while not self.closing:
+            now = time.monotonic()
+            if now >= self.next_due and self.failure is None:
+                self._cycles(now)
+                self._answer_waiter()
+                if self.parent_gone and self.kernel.is_idle():
+                    break
+                self._serve_waiting_requests()
+                continue
+            timeout = self._waiter_deadline() if self.failure is None else None
+            due = self.next_due if self.failure is None else None
+            limits = [t for t in (due, timeout) if t is not None]
+            wait = max(0.0, min(limits) - now) if limits else None
+            if self.parent_gone:
+                time.sleep(wait if wait is not None else 0.01)
+                if self.failure is not None:
+                    break
+                continue
+            try:
+                ready = self.conn.poll(wait)
+                if ready:
+                    self._handle(*self.conn.recv())
+                else:
+                    self._answer_waiter()
+            except (EOFError, OSError):
+                self._parent_went_away()
+        self._close_backend()
+
+    def _serve_waiting_requests(self) -> None:
+        """The requests that came in during the cycle; at least one even when the next cycle
+        is due already (a cycle that takes longer than the cycle time must not starve them)."""
+        if self.parent_gone:
+            return
+        try:
+            while self.conn.poll(0):
+                self._handle(*self.conn.recv())
+                if time.monotonic() >= self.next_due or self.closing:
+                    return
+        except (EOFError, OSError):
+            self._parent_went_away()
+
+    def _cycles(self, now: float) -> None:
+        """The cycle that is due (a real arm: one, at the time it runs), or every missed one (physics)."""
+        kernel, cycle = self.kernel, self.cycle
+        try:
+            if self.physics:
+                missed = min(int((now - self.next_due) / cycle) + 1, max(1, round(MAX_BACKLOG / cycle)))
+                for _ in range(missed):
+                    kernel.cycles_done += 1
+                    kernel.now = kernel.cycles_done * cycle
+                    self._one_cycle(cycle)
+                self.next_due += missed * cycle
+                if self.next_due <= now - cycle:  # more than MAX_BACKLOG behind: the rest is dropped
+                    self.next_due = now
+            else:
+                kernel.cycles_done += 1
+                kernel.now = now - self.t0
+                self._one_cycle(now - self.last_cycle)
+                # Stay on the grid of cycles: a late one does not shift the ones after it.
+                skipped = math.floor((now - self.next_due) / cycle)
+                self.next_due += (skipped + 1) * cycle
+        except BackendError as e:
+            self.failure = ("backend", str(e))
+        self.last_cycle = now
+
+    def _one_cycle(self, dt: float) -> None:
+        self._started = False
+        self.kernel.run_cycle(dt)
+        if self.observing:
+            self.samples.append(Sample(self.kernel, self._started))
+
+    def _note_start(self) -> None:
+        self._started = True
+
+    def _now(self) -> float:
+        return self.kernel.now if self.physics else time.monotonic() - self.t0
+
+    # ---- requests ---------------------------------------------------------------------------
+
+    def _handle(self, seq: int, operation: str, args: tuple) -> None:
+        if operation not in self.OPERATIONS:
+            self._reply(seq, False, ("internal", f"unknown operation {operation!r}"))
+            return
+        if operation == "observe":
+            self.observing = bool(args[0])
+            return
+        if operation == "close":
+            self.closing = True
+            self._close_backend()
+            self._reply(seq, True, None)
+            return
+        if self.failure is not None:
+            self._reply(seq, False, self.failure)
+            return
+        if operation in ("wait_until", "sync"):
+            self.waiter = (seq, operation, args[0])  # a new wait replaces one the parent gave up
+            self._answer_waiter()
+            return
+        try:
+            value = getattr(self, "op_" + operation, None)
+            value = value(*args) if value is not None else getattr(self.kernel, operation)(*args)
+        except BackendError as e:
+            self.failure = ("backend", str(e))
+            self._reply(seq, False, self.failure)
+            return
+        except Exception:  # noqa: BLE001 - reported to the parent as an internal error
+            self._reply(seq, False, ("internal", traceback.format_exc()))
+            return
+        self._reply(seq, True, value)
+
+    def op_now(self) -> float:
+        return self._now()
+
+    def op_get(self, name: str):
+        value = getattr(self.kernel, name)
+        return tuple(value) if isinstance(value, list) else value
+
+    def op_backend_attribute(self, name: str):
+        value = getattr(self.kernel.backend, name)
+        return _CALLABLE if callable(value) else value
+
+    def op_backend_call(self, name: str, args, kwargs):
+        return getattr(self.kernel.backend, name)(*args, **kwargs)
+
+    def _waiter_deadline(self) -> float | None:
+        if self.waiter is None or self.physics:
+            return None
+        _, kind, t = self.waiter
+        return self.t0 + t if math.isfinite(t) else None
+
+    def _answer_waiter(self) -> None:
+        if self.waiter is None:
+            self._push_samples_now_and_then()
+            return
+        seq, kind, t = self.waiter
+        if self.failure is not None:
+            self.waiter = None
+            self._reply(seq, False, self.failure)
+            return
+        now = self._now()
+        answer = None
+        if kind == "wait_until":
+            if now >= t - 1e-9:
+                answer = None, True
+        else:
+            kernel = self.kernel
+            if kernel.is_idle():
+                answer = "idle", True
+            elif kernel.is_paused():
+                answer = "paused", True
+            elif now >= t - 1e-9:
+                answer = "deadline", True
+        if answer is None:
+            self._push_samples_now_and_then()
+            return
+        self.waiter = None
+        self._reply(seq, True, answer[0])
+
+    def _push_samples_now_and_then(self) -> None:
+        """While the parent waits, it hears of the observed cycles every SAMPLE_PUSH_PERIOD."""
+        if self.samples and self.waiter is not None and time.monotonic() - self.last_push >= SAMPLE_PUSH_PERIOD:
+            self._push_samples()
+
+    def _push_samples(self) -> None:
+        samples, self.samples = self.samples, []
+        self.last_push = time.monotonic()
+        self._send(("samples", samples))
+
+    def _reply(self, seq: int, ok: bool, value) -> None:
+        if self.samples:  # the cycles before this answer reach the observers before it
+            self._push_samples()
+        self._send(("reply", seq, ok, value))
+
+    def _send(self, message) -> None:
+        if self.parent_gone:
+            return
+        try:
+            self.conn.send(message)
+        except (OSError, ValueError):
+            self._parent_went_away()
+
+    # ---- the end ----------------------------------------------------------------------------
+
+    def _parent_went_away(self) -> None:
+        """No one will send requests any more: brake the arm on its path, then end."""
+        if self.parent_gone:
+            return
+        self.parent_gone = True
+        self.waiter = None
+        self.samples = []
+        self.observing = False
+        self.kernel.stop()
+
+    def _close_backend(self) -> None:
+        backend, self.kernel.backend = self.kernel.backend, None
+        if backend is not None:
+            try:
+                backend.close()
+            except Exception:  # noqa: BLE001 - a lost port may fail to close too
+                pass
