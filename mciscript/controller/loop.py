@@ -44,6 +44,7 @@ from mciscript.mcitypes import RID_OK
 
 MAX_BACKLOG = 0.2  # s of physics a simulating backend makes up at once; beyond it the run is in slow motion
 SAMPLE_PUSH_PERIOD = 0.05  # s between pushes of observed cycles while the parent waits
+FAILED_POLL = 0.5  # s between looks at whether the parent is still there, once the backend failed
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -72,11 +73,15 @@ class KernelClient:
         self._waiting = self._delivering = False
         self._closed = False
         parent_end, child_end = Pipe(duplex=True)
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:  # the kernel's process: it never returns from here
             parent_end.close()
-            _kernel_process(child_end, profile, open_backend)
+            for other in _PARENT_ENDS:  # another loop's: held here, its kernel would never see its parent go
+                other.close()
+            _kernel_process(child_end, profile, open_backend, parent)
         child_end.close()
+        _PARENT_ENDS.add(parent_end)
         self._conn, self.pid = parent_end, pid
         ok, value = self._receive_reply(0)
         if not ok:
@@ -266,6 +271,7 @@ class KernelClient:
             pass
         finally:
             self._closed = True
+            _PARENT_ENDS.discard(self._conn)
             self._conn.close()
             self._reap()
 
@@ -338,6 +344,7 @@ class Sample:
 
 
 _CALLABLE = "<callable>"
+_PARENT_ENDS: set[Connection] = set()  # the parent's ends of the loops that run: none is left open in a kernel
 
 
 class _signals_held:
@@ -353,7 +360,7 @@ class _signals_held:
 # ---- the kernel's process ----------------------------------------------------------------------
 
 
-def _kernel_process(conn: Connection, profile, open_backend) -> None:
+def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> None:
     """The child after the fork: open the backend, run the loop, and end without returning into
     the parent's code (no atexit handlers, no flushing of the parent's buffers)."""
     code = 0
@@ -367,7 +374,7 @@ def _kernel_process(conn: Connection, profile, open_backend) -> None:
             conn.send(("reply", 0, False, str(e)))
             return
         _raise_priority()
-        loop = _Loop(MotionKernel(profile, backend), conn)
+        loop = _Loop(MotionKernel(profile, backend), conn, parent)
         conn.send(("reply", 0, True, loop.t0))
         loop.run()
     except BaseException:  # noqa: BLE001 - a bug here must not run the parent's code in this process
@@ -398,9 +405,10 @@ class _Loop:
         "wait_until", "sync", "observe", "backend_attribute", "backend_call", "close",
     })
 
-    def __init__(self, kernel: MotionKernel, conn: Connection):
+    def __init__(self, kernel: MotionKernel, conn: Connection, parent: int):
         self.kernel = kernel
         self.conn = conn
+        self.parent = parent
         self.cycle = kernel.profile.control_cycle
         self.physics = getattr(kernel.backend, "physics_steps", False)
         self.t0 = time.monotonic()
@@ -420,32 +428,39 @@ class _Loop:
 
     def run(self) -> None:
         while not self.closing:
+            if self.failure is not None:  # no more cycles: answer requests until the parent closes
+                if self.parent_gone:
+                    break
+                self._wait_for_requests(FAILED_POLL)
+                continue
             now = time.monotonic()
-            if now >= self.next_due and self.failure is None:
+            if now >= self.next_due:
                 self._cycles(now)
+                if os.getppid() != self.parent:  # the parent died, whoever else holds its socket
+                    self._parent_went_away()
                 self._answer_waiter()
                 if self.parent_gone and self.kernel.is_idle():
                     break
                 self._serve_waiting_requests()
                 continue
-            timeout = self._waiter_deadline() if self.failure is None else None
-            due = self.next_due if self.failure is None else None
-            limits = [t for t in (due, timeout) if t is not None]
-            wait = max(0.0, min(limits) - now) if limits else None
-            if self.parent_gone:
-                time.sleep(wait if wait is not None else 0.01)
-                if self.failure is not None:
-                    break
-                continue
-            try:
-                ready = self.conn.poll(wait)
-                if ready:
-                    self._handle(*self.conn.recv())
-                else:
-                    self._answer_waiter()
-            except (EOFError, OSError):
-                self._parent_went_away()
+            deadline = min(self.next_due, self._waiter_deadline())
+            self._wait_for_requests(max(0.0, deadline - now))
         self._close_backend()
+
+    def _wait_for_requests(self, seconds: float) -> None:
+        """Until a request comes (and is handled) or the time passes."""
+        if self.parent_gone:
+            time.sleep(seconds)
+            return
+        try:
+            if self.conn.poll(seconds):
+                self._handle(*self.conn.recv())
+            else:
+                self._answer_waiter()
+                if self.failure is not None and os.getppid() != self.parent:
+                    self._parent_went_away()
+        except (EOFError, OSError):
+            self._parent_went_away()
 
     def _serve_waiting_requests(self) -> None:
         """The requests that came in during the cycle; at least one even when the next cycle
@@ -543,11 +558,11 @@ class _Loop:
     def op_backend_call(self, name: str, args, kwargs):
         return getattr(self.kernel.backend, name)(*args, **kwargs)
 
-    def _waiter_deadline(self) -> float | None:
+    def _waiter_deadline(self) -> float:
+        """When the waiting request's time comes, on the monotonic clock (inf: not before a cycle)."""
         if self.waiter is None or self.physics:
-            return None
-        _, kind, t = self.waiter
-        return self.t0 + t if math.isfinite(t) else None
+            return math.inf
+        return self.t0 + self.waiter[2]
 
     def _answer_waiter(self) -> None:
         if self.waiter is None:
