@@ -904,19 +904,23 @@ class _BusLink:
                 return
             if frame is None:
                 return
-            kind, payload = frame[:1], frame[1:]
-            if kind == b"B":
-                self.bus.baudrate = int(payload) if payload else None
-                answer = b""
-            elif kind == b"C":
-                self.bus.port_closed()
-                answer = b""
-            else:
-                answer = self.bus.receive(payload)
+            try:
+                answer = b"+" + self._answer(frame[:1], frame[1:])
+            except Exception as e:  # noqa: BLE001 - the far end sees it as the port failing
+                answer = b"!" + str(e).encode()
             try:
                 _write_frame(self._ours, answer)
             except OSError:
                 return
+
+    def _answer(self, kind: bytes, payload: bytes) -> bytes:
+        if kind == b"B":
+            self.bus.baudrate = int(payload) if payload else None
+        elif kind == b"C":
+            self.bus.port_closed()
+        else:
+            return self.bus.receive(payload)
+        return b""
 
 
 class _RemoteBus:
@@ -930,25 +934,28 @@ class _RemoteBus:
         self._baudrate = bus.baudrate
 
     def receive(self, data: bytes) -> bytes:
-        _write_frame(self._end, b"R" + bytes(data))
-        answer = _read_frame(self._end)
-        if answer is None:
-            raise OSError(errno.EPIPE, "the simulated bus's process has gone")
-        return answer
+        return self._exchange(b"R" + bytes(data))
 
     @property
     def baudrate(self):
         return self._baudrate
 
-    def port_closed(self) -> None:
-        _write_frame(self._end, b"C")
-        _read_frame(self._end)
-
     @baudrate.setter
     def baudrate(self, value) -> None:
         self._baudrate = value
-        _write_frame(self._end, b"B" + (str(value).encode() if value else b""))
-        _read_frame(self._end)
+        self._exchange(b"B" + (str(value).encode() if value else b""))
+
+    def port_closed(self) -> None:
+        self._exchange(b"C")
+
+    def _exchange(self, frame: bytes) -> bytes:
+        _write_frame(self._end, frame)
+        answer = _read_frame(self._end)
+        if answer is None:
+            raise OSError(errno.EPIPE, "the simulated bus's process has gone")
+        if answer[:1] == b"!":
+            raise OSError(errno.EIO, answer[1:].decode(errors="replace"))
+        return answer[1:]
 
 
 def _write_frame(sock, data: bytes) -> None:

@@ -1,0 +1,197 @@
+"""The control loop (mciscript/controller/loop.py): on the wall clock the motion kernel runs in a
+process of its own, whatever the program does. Checked on the simulated DYNAMIXEL bus, as a user
+would: the servos keep getting goals while the program computes, the REPL's prompt does not stop
+a motion, and a killed `mci` leaves the servos to their Bus Watchdog. No verdict here depends on
+the machine's speed: the tests wait for events, with safety nets of minutes."""
+
+from __future__ import annotations
+
+import io
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from mciscript.backends.dynamixel import control_table as ct
+from mciscript.backends.dynamixel import protocol as dxl
+from mciscript.backends.dynamixel import servo_bus
+from mciscript.cli import main
+from mciscript.profile import _shipped_files
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SAFETY_NET = 300.0  # seconds: only a real hang takes this long
+GOAL = ct.field("Goal Position")
+_names = itertools.count()
+
+
+@pytest.fixture
+def bus():
+    """A simulated CRANE-X7 bus in this process, reachable as dxlsim://NAME from the loop's process."""
+    name = f"loop_arm_{next(_names)}"
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    servo_bus.register_bus(name, servos)
+    yield servos, f"dxlsim://{name}"
+    servo_bus.unregister_bus(name)
+
+
+def run(tmp_path, url: str, program: str) -> tuple[int, str, str]:
+    path = tmp_path / "p.mci"
+    path.write_text(program)
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["run", "--backend", "serial", "--robot", "crane_x7", "--port", url, str(path)], out, err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def goals_of(bus, servo_id: int) -> list[int]:
+    """Every Goal Position the bus received for one servo, in order."""
+    goals = []
+    for packet in list(bus.instructions):
+        if packet.instruction == dxl.SYNC_WRITE:
+            address, size, data = dxl.parse_sync_write(packet)
+            if address == GOAL.address and servo_id in data:
+                goals.append(ct.decode("Goal Position", data[servo_id]))
+    return goals
+
+
+def test_the_arm_moves_on_while_the_program_computes_without_waiting(tmp_path, bus):
+    """Between the two readings the program only computes (no wait, no sync): the arm moved
+    meanwhile, so the servos kept getting goals; and the motion ends without an alarm."""
+    servos, url = bus
+    program = """servoON
+setSpeedJoint 20
+movePTPJointRel [60, 0, 0, 0, 0, 0, 0]
+getFeedbackPosJoint -> before
+x = 0
+for i in range(200000) {
+    x = x + i % 7
+}
+getFeedbackPosJoint -> after
+print after[0] > before[0]
+sync
+getFeedbackPosJoint -> q
+print q[0]
+"""
+    code, out, err = run(tmp_path, url, program)
+    assert code == 0, err
+    moved, final = out.splitlines()
+    assert moved == "true"
+    assert abs(float(final) - 60.0) <= 0.1
+    goals = goals_of(servos, 2)
+    steps = [abs(b - a) for a, b in zip(goals, goals[1:])]
+    assert max(steps) * 360.0 / 4096 < 5.0  # a smooth stream: no step as large as the tracking bound
+
+
+def test_a_loop_whose_backend_fails_reports_it_and_the_run_ends_with_exit_4(tmp_path, bus, monkeypatch):
+    servos, url = bus
+    original = servos.receive
+    calls = itertools.count()
+
+    def unplugged_after_a_while(data):
+        if next(calls) > 200:
+            raise OSError("unplugged")
+        return original(data)
+
+    monkeypatch.setattr(servos, "receive", unplugged_after_a_while)
+    code, _, err = run(tmp_path, url, "servoON\nmovePTPJointRel [30, 0, 0, 0, 0, 0, 0]\nsync\nwait 100\n")
+    assert code == 4, err
+    assert "the serial line was lost" in err and "Traceback" not in err
+
+
+def slow_profile(tmp_path) -> str:
+    """The shipped CRANE-X7 profile with a serial timeout of a second: a bus served by a thread
+    of this (busy) test process may answer late, and a late answer is not what these tests check."""
+    text = _shipped_files()["crane_x7"].read_text()
+    text = text.replace("timeout = 0.02 ", "timeout = 1.0 ")
+    assert "timeout = 1.0 " in text
+    path = tmp_path / "crane_x7_patient.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def wait_for(condition, what: str) -> None:
+    deadline = time.monotonic() + SAFETY_NET
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what} did not happen within {SAFETY_NET:.0f} s")
+        time.sleep(0.02)
+
+
+def start_a_long_move(tmp_path, path: str) -> subprocess.Popen:
+    program = tmp_path / "long.mci"
+    program.write_text("servoON\nsetSpeedJoint 5\nmovePTPJointRel [90, 0, 0, 0, 0, 0, 0]\nsync\n")
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return subprocess.Popen([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot",
+                             slow_profile(tmp_path), "--port", path, str(program)],
+                            cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def moving(servos) -> bool:
+    servos.update()
+    return servos[2].torque and len(set(goals_of(servos, 2))) > 3
+
+
+def test_killed_with_sigkill_mci_leaves_the_servos_to_their_bus_watchdog(tmp_path):
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
+        process = start_a_long_move(tmp_path, served.path)
+        try:
+            wait_for(lambda: moving(servos), "the move")
+        finally:
+            os.killpg(process.pid, signal.SIGKILL)  # mci and its control loop, with no chance to clean up
+            process.wait()
+
+        def tripped() -> bool:
+            servos.update()
+            return all(servos[i].watchdog_tripped for i in range(2, 10))
+
+        wait_for(tripped, "the Bus Watchdog's stop")
+    assert all(servos[i].velocity == 0.0 for i in range(2, 10))  # they stopped
+
+
+def test_when_mci_alone_is_killed_its_control_loop_brakes_the_arm_then_the_watchdog_holds_it(tmp_path):
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
+        process = start_a_long_move(tmp_path, served.path)
+        try:
+            wait_for(lambda: moving(servos), "the move")
+        finally:
+            os.kill(process.pid, signal.SIGKILL)  # the interpreter's process only: the loop sees it go
+            process.wait()
+        at_kill = len(goals_of(servos, 2))
+
+        def tripped() -> bool:
+            servos.update()
+            return all(servos[i].watchdog_tripped for i in range(2, 10))
+
+        wait_for(tripped, "the Bus Watchdog's stop")
+    goals = goals_of(servos, 2)
+    assert len(goals) > at_kill  # the loop went on after its parent died, braking
+    assert abs(servos[2].position - goals[-1]) <= 2  # and the arm was at its last goal, at rest, when it ended
+
+
+def test_a_motion_goes_on_while_the_repl_sits_at_its_prompt(tmp_path):
+    from tests.test_repl import Terminal, _environment
+
+    t = Terminal(_environment(tmp_path), "--backend", "serial", "--robot", "crane_x7", "--port", "dxlsim://crane_x7")
+    try:
+        t.expect(r"`help` lists the commands", timeout=SAFETY_NET)
+        t.prompt()
+        t.line("servoON")
+        t.prompt()
+        t.line("setSpeedJoint 20")
+        t.prompt()
+        t.line("movePTPJointRel [60, 0, 0, 0, 0, 0, 0]")
+        t.expect(r"moving", timeout=SAFETY_NET)  # the toolbar, while nothing is typed
+        t.expect(r"at rest \| queue 0 \| alarms 0", timeout=SAFETY_NET)  # redrawn in part: what changed
+        t.line("status")
+        t.expect(r"joints\s+\[60(\.0\d*)?, 0, 0, 0, 0, 0, 0\]", timeout=SAFETY_NET)
+        t.prompt()
+        t.type("\x04")
+        assert t.wait_exit(timeout=SAFETY_NET) == 0
+    finally:
+        t.close()
