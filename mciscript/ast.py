@@ -118,6 +118,7 @@ class CallStmt(Node):
 @dataclass(slots=True, eq=False)
 class Print(Node):
     values: list[Node]
+    echo: bool = False  # the REPL's echo of a bare expression: shown as it would be written (strings quoted)
 
 
 @dataclass(slots=True, eq=False)
@@ -208,7 +209,7 @@ class Program:
 
 # ---- dump ----------------------------------------------------------------------
 
-_SKIP = {"start", "end", "op_start", "name_start", "program", "tried", "source"}
+_SKIP = {"start", "end", "op_start", "name_start", "program", "tried", "source", "echo"}
 
 
 def dump(node: object) -> str:

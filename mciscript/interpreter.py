@@ -164,7 +164,7 @@ class Interpreter:
     def stmt_Print(self, node: ast.Print, ctx: _Context):
         parts = tuple(self.compile_expr(v, ctx) for v in node.values)
         write = self.output.write
-        fmt = V.format_value
+        fmt = V.repr_value if node.echo else V.format_value
 
         def print_(env):
             try:

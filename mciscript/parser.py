@@ -600,6 +600,26 @@ def parse_recovering(source: Source) -> tuple[ast.Program, list[MciError]]:
     return program, parser.errors
 
 
+def parse_echo(source: Source) -> ast.Program | None:
+    """The REPL's echo: a source that is one expression and nothing else (`p`, `q[1] + 2`) as a
+    program that prints its value; None when the source is anything else."""
+    parser = Parser(source)
+    while parser.tok.kind in _SEPARATORS:
+        parser.advance()
+    if parser.errors or parser.tok.kind == "EOF":
+        return None
+    try:
+        with deep_recursion():
+            expr = parser.parse_expr()
+    except (_Abandon, RecursionError):
+        return None
+    while parser.tok.kind in _SEPARATORS:
+        parser.advance()
+    if parser.errors or parser.tok.kind != "EOF":
+        return None
+    return ast.Program(source, [ast.Print(expr.start, expr.end, [expr], echo=True)])
+
+
 def parse(source: Source) -> ast.Program:
     """Parse a whole source; raise ErrorList with every syntax error found."""
     program, errors = parse_recovering(source)

@@ -30,13 +30,13 @@ from mciscript import ast, repl_help
 from mciscript.builtins import BUILTINS, CONSTANTS
 from mciscript.checker import check, suggest
 from mciscript.commands import COMMANDS, GROUPS
-from mciscript.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNTIME, STATIC, BackendError, MciError
+from mciscript.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNTIME, STATIC, SYNTAX, BackendError, MciError
 from mciscript.interpreter import Interpreter
 from mciscript.lexer import KEYWORDS, tokenize
 from mciscript.loader import load_program
 from mciscript.marshal import from_mci
 from mciscript.mcitypes import OK, STATE_MOVING, STATE_PAUSED, STATE_SERVO_ON
-from mciscript.parser import parse_recovering
+from mciscript.parser import parse_echo, parse_recovering
 from mciscript.source import Source
 from mciscript.values import ALL_FIELD_NAMES, format_number, repr_value
 
@@ -134,8 +134,17 @@ class Session:
     def run_source(self, source: SessionSource) -> bool:
         program, resolution, errors = self.analyse(source)
         if errors:
-            self.report_static(errors, source.text)
-            return False
+            echo = self.analyse_echo(source)
+            if echo is None:
+                self.report_static(errors, source.text)
+                return False
+            program, resolution, echo_errors = echo
+            if echo_errors:
+                # `nope + 1` is no statement at all: say what is wrong with it as an expression;
+                # `sevoON` and `movePTPJointAbz [0]` are statements with a misspelt command.
+                meant_as_a_value = any(e.kind == SYNTAX for e in errors)
+                self.report_static(echo_errors if meant_as_a_value else errors, source.text)
+                return False
         self.known_globals = set(resolution.globals)
         interpreter = self.interpreter
         interpreter.where = None
@@ -173,6 +182,16 @@ class Session:
         resolution, check_errors = check(program, self.known_globals, known)
         errors = errors + redefinition_errors + check_errors
         errors.sort(key=lambda e: (e.source is not source, e.source.name if e.source else "", e.start))
+        return program, resolution, errors
+
+    def analyse_echo(self, source: SessionSource):
+        """An input that is a bare expression (`p`, `q[1] + 2`), as in Python's prompt: a program
+        that prints its value, its resolution and its errors; None when it is not one."""
+        program = parse_echo(source)
+        if program is None:
+            return None
+        known = {name: p.node for name, p in self.interpreter.procedures.items()}
+        resolution, errors = check(program, self.known_globals, known)
         return program, resolution, errors
 
     def redefinitions(self, program: ast.Program) -> tuple[set[str], list[MciError]]:

@@ -612,3 +612,15 @@ def test_the_repl_module_leaves_prompt_toolkit_for_the_terminal():
                             env=dict(os.environ, PYTHONPATH=_python_path()), timeout=60)
     assert result.stdout.strip() == "False"
 
+
+
+def test_a_bare_expression_prints_its_value_as_pythons_prompt_does():
+    s = _session()
+    assert s.execute("p = pose(500, 0, 220, 180, 0, 0)") and s.execute("q = [1, 2, 3]")
+    code, out, err = _run(s, 'p\nq[1] + 2\n"text"\nservoON\nq[7]\nsevoON\nnope + 1\n')
+    assert out == 'pose(500, 0, 220, 180, 0, 0, elbow=free, flag=0)\n4\n"text"\n'  # servoON is still a command
+    assert s.controller.getState()[1] & 1  # it ran: the servo is on
+    assert code == 1
+    assert "<stdin>:7:3: error: index 7 is out of range" in err  # located in the input as typed
+    assert "unknown command or procedure 'sevoON' (did you mean 'servoON'?)" in err
+    assert "unknown variable 'nope'" in err
