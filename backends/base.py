@@ -18,6 +18,10 @@ class Backend:
     # True when the backend integrates physics in each cycle (the simulator): on the wall clock a
     # late cycle is then made up by running every missed one, not by one longer step.
     physics_steps = False
+    # False when the backend tracks the setpoint exactly and keeps no state of its own (the
+    # kinematic one): on simulated time the cycles in which no motion starts or ends may then be
+    # run at once, the trajectory evaluated where they end.
+    needs_every_cycle = True
     # True when the feedback of a cycle is read right after its setpoint went out (a real arm):
     # it shows the arm answering the setpoint of the cycle before, which the tracking check uses.
     feedback_lags_a_cycle = False

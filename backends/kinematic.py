@@ -12,6 +12,7 @@ from mciscript.backends.base import Backend
 
 class KinematicBackend(Backend):
     name = "kinematic"
+    needs_every_cycle = False
 
     def __init__(self, profile):
         super().__init__(profile)

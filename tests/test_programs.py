@@ -21,3 +21,16 @@ def test_golden_program(program):
     result = run_golden(program)
     if not result.passed:
         pytest.fail(f"{os.path.relpath(program, ROOT)}\n" + "\n".join(result.problems), pytrace=False)
+
+
+@pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: os.path.relpath(p, os.path.join(ROOT, "programs")))
+def test_skipping_quiet_cycles_changes_nothing_a_program_can_see(program, tmp_path):
+    """On the kinematic backend with nobody watching the cycles, simulated time jumps over the
+    cycles in which no motion starts or ends. With a --record watching every cycle it cannot:
+    the output, the trace (every call's time) and the exit code are the same both ways."""
+    from mciscript.golden import read_expectation, run_program
+
+    options = [*read_expectation(program).options, "--backend", "kinematic", "--trace"]
+    skipping = run_program(program, options)
+    every_cycle = run_program(program, [*options, "--record", str(tmp_path / "every_cycle.csv")])
+    assert skipping == every_cycle

@@ -24,6 +24,7 @@ from mciscript.controller.settings import fmt
 from mciscript.mcitypes import RID_OK, STATUS_ERR, VALUE_ERR, ReturnId
 
 PAUSED = ReturnId(STATUS_ERR, "the arm is paused: resume before sync")
+MAX_FAST_FORWARD = 10**9  # cycles: beyond every motion's length (the planner refuses those over 10 minutes)
 _TIME_EPSILON = 1e-12  # simulated seconds left over from float rounding, not worth another step
 
 
@@ -84,6 +85,7 @@ class Clock:
         if problem:
             return problem
         deadline = None if timeout is None else self.now() + timeout
+        self._fast_forward(deadline)
         while not self.controller.is_idle():
             if self.controller.is_paused():
                 return PAUSED
@@ -104,8 +106,13 @@ class Clock:
             return ReturnId(STATUS_ERR, f"an alarm is active ({alarms[0].description}): call clearAlarms first")
         return RID_OK
 
+    def _fast_forward(self, deadline: float | None) -> None:
+        """Where a clock can, run the whole cycles before the deadline and the time limit at once,
+        up to the one at which the arm is idle; the step-by-step loop does the rest."""
+
     def drain(self) -> None:
         """The end of a program: let the queued motion finish; return at once while paused."""
+        self._fast_forward(None)
         while not self.controller.is_idle() and not self.controller.is_paused():
             self._pass_time(self._left_before_limit(self._step()))
             if not self.controller.is_idle():
@@ -134,6 +141,19 @@ class SimulatedClock(Clock):
 
     def _step(self) -> float:
         return self.controller.control_cycle
+
+    def _fast_forward(self, deadline: float | None) -> None:
+        # The same cycles, the same end time as the loop's one-cycle steps, without the loop: on
+        # the grid of cycles each step of the loop runs exactly one cycle. The last whole cycle
+        # before the deadline or the limit is left to the loop, which knows their edges.
+        kernel = self.controller.kernel
+        if not kernel.on_the_grid() or self.controller.is_paused():
+            return
+        end = min(math.inf if deadline is None else deadline, self.time_limit)
+        cycle = self.controller.control_cycle
+        most = math.inf if end == math.inf else math.floor((end - self.controller.now) / cycle) - 1
+        if most > 0:
+            kernel.run_until_idle(min(most, MAX_FAST_FORWARD))
 
 
 class LoopClock(Clock):

@@ -70,6 +70,7 @@ class Controller:
             kernel = MotionKernel(profile, backend if backend is not None else KinematicBackend(profile))
             kernel.on_cycle = self._cycle_done
             kernel.on_motion_start = self._motion_started
+            kernel.observed = lambda: bool(self.cycle_hooks or self.motion_hooks)
         else:
             kernel.observers = self
         self.kernel = kernel

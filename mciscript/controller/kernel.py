@@ -58,9 +58,11 @@ class MotionKernel:
         self.queue: deque[Motion] = deque()  # waiting to start
         self.now = 0.0
         self.cycles_done = 0
-        # Called after every cycle, and when a motion starts (the Controller's observers).
+        # Called after every cycle, and when a motion starts (the Controller's observers);
+        # observed() says whether anyone listens (cycles may be skipped when not).
         self.on_cycle: Callable[[], None] | None = None
         self.on_motion_start: Callable[[], None] | None = None
+        self.observed: Callable[[], bool] = lambda: True
 
     # ---- time ---------------------------------------------------------------------------------
 
@@ -73,11 +75,65 @@ class MotionKernel:
         due = math.floor(end / cycle + _CYCLE_EPSILON)
         if abs(end - due * cycle) <= _CYCLE_EPSILON * cycle:
             end = due * cycle  # snap to the cycle: no drift from adding up many small steps
+        skipping = not self.backend.needs_every_cycle and not self.observed()
         while self.cycles_done < due:
+            if skipping and self._skip_quiet_cycles(due - self.cycles_done, cycle):
+                continue
             self.cycles_done += 1
             self.now = self.cycles_done * cycle  # what the cycle's observers see
             self.run_cycle(cycle)
         self.now = end
+
+    def run_until_idle(self, most: int) -> None:
+        """Simulated time: run up to `most` cycles, stopping after the one at which nothing is
+        queued and the arm is at rest (or at once when that holds, or while paused). On the grid
+        of cycles, as many one-cycle `advance` calls would."""
+        cycle = self.profile.control_cycle
+        skipping = not self.backend.needs_every_cycle and not self.observed()
+        target = self.cycles_done + most
+        while self.cycles_done < target and not self.is_idle() and not self.paused:
+            if skipping and self._skip_quiet_cycles(target - self.cycles_done, cycle):
+                continue
+            self.cycles_done += 1
+            self.now = self.cycles_done * cycle
+            self.run_cycle(cycle)
+        self.now = self.cycles_done * cycle
+
+    def on_the_grid(self) -> bool:
+        """Whether the time is that of the last cycle run (no part of a cycle has passed since)."""
+        return self.now == self.cycles_done * self.profile.control_cycle
+
+    def _skip_quiet_cycles(self, most: int, dt: float) -> bool:
+        """Run, at once, the cycles ahead in which nothing but the setpoint changes (no motion
+        starts or ends): the trajectory is evaluated once, where they end. Only for a backend
+        that tracks exactly and with no observer, so nobody can tell; the motion's time adds
+        up cycle by cycle as in run_cycle, so every value read afterwards is the same bit for
+        bit. False when the next cycle must run in full."""
+        active = self.active
+        if active is None:
+            if self.queue and not self.paused and self.servo_on and not self.alarms:
+                return False  # a motion starts at the next cycle
+            count = most
+        elif active.is_gripper or active.law is None:
+            return False
+        elif active.at_rest:  # held by a pause until resume: nothing changes
+            count = most
+            active.t += dt * count
+        else:
+            t, end, count = active.t, active.law.duration, 0
+            while count < most and t + dt < end:  # the cycle that reaches the end runs in full
+                t += dt
+                count += 1
+            if count == 0:
+                return False
+            active.t = t
+            active.state = active.law.at(t)
+            self.setpoint = active.plan.path.joints_at(active.state[0])
+            self.backend.command(self.setpoint, self.gripper_setpoint)
+            self.joints, self.gripper = self.backend.feedback()
+        self.cycles_done += count
+        self.now = self.cycles_done * dt
+        return True
 
     def run_cycle(self, dt: float) -> None:
         """One control cycle, dt after the last: advance the motion, command the backend, read it back."""
