@@ -40,6 +40,11 @@ class Box:
     fixed: bool = False  # an obstacle: it does not move, and even the fingers must not touch it
 
 
+def scene_boxes(profile, path: str | None = None) -> tuple[Box, ...]:
+    """The boxes of a run: the profile's [[scene.boxes]], then those of the scene file (if any)."""
+    return (*parse_boxes(list(profile.scene_boxes), profile.source), *(read_scene(path) if path else ()))
+
+
 def read_scene(path: str) -> tuple[Box, ...]:
     """The boxes of a scene file (TOML with [[boxes]] tables); SceneError for a bad file."""
     try:

@@ -437,7 +437,7 @@ def _scene_beside(program: str | None, backend: str) -> str | None:
 def _open_session(options, stderr: TextIO):
     """The controller and the clock for the chosen backend, or an exit code."""
     from mciscript.backends import BackendError, open_backend
-    from mciscript.backends.scene import SceneError
+    from mciscript.backends.scene import SceneError, scene_boxes
     from mciscript.controller import Controller
     from mciscript.controller.clock import SimulatedClock, WallClock
     from mciscript.planner.planner import Planner
@@ -451,8 +451,12 @@ def _open_session(options, stderr: TextIO):
         raise UsageError(f"mci: the {profile.name} profile has no [serial] table: it does not say how to drive "
                          "real servos (the shipped crane_x7 does; see docs/serial.md)")
     scene = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
+    try:  # the pre-flight keeps the arm clear of the scene's fixed boxes (docs/controller.md)
+        fixed_boxes = tuple(box for box in scene_boxes(profile, scene) if box.fixed)
+    except SceneError as e:  # an input file of the user's, like the profile
+        raise UsageError(f"mci: {e}") from None
     try:
-        planner = Planner(profile)  # loads the robot model: a broken one is found before anything starts
+        planner = Planner(profile, fixed_boxes)  # loads the robot model: a broken one is found before anything starts
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND

@@ -86,6 +86,7 @@ class PlannerSettings:
     linear_step: float  # mm between IK samples along a linear path
     gripper_speed: float  # % of the opening per second
     tracking_error_limit: float = 5.0  # degrees between setpoint and measured joint: past it, an alarm
+    collision_margin: float = 10.0  # mm: the closest the pre-flight lets the arm come to itself, the floor, a fixed box
     # How closely a physical backend follows the kinematic reference (the parity tests): degrees per
     # joint, and mm of the control point per degree of that.
     tracking_tolerance: float = 0.1
@@ -528,12 +529,16 @@ def _read_scene(t: _Table) -> tuple[dict, ...]:
     return tuple(boxes)
 
 
+MAX_COLLISION_MARGIN = 100.0  # mm: a wider margin would keep the hand from every object on the floor
+
+
 def _read_planner(t: _Table) -> PlannerSettings:
     settings = PlannerSettings(
         min_manipulability=t.positive("min_manipulability", 1e-3),
         linear_step=_read_linear_step(t),
         gripper_speed=_read_gripper_speed(t),
         tracking_error_limit=t.positive("tracking_error_limit", 5.0),
+        collision_margin=t.number_in("collision_margin", 0.0, MAX_COLLISION_MARGIN, "mm", 10.0),
         tracking_tolerance=t.positive("tracking_tolerance", 0.1),
         tracking_mm_per_degree=t.positive("tracking_mm_per_degree", 10.0),
     )

@@ -7,6 +7,7 @@ import csv
 import math
 import os
 import io
+import re
 import subprocess
 import sys
 
@@ -61,16 +62,48 @@ def test_feedback_comes_from_the_physics_not_from_the_setpoint(sim):
     assert max(abs(a - b) for a, b in zip(measured, commanded)) < 1.0
 
 
-def test_driving_the_hand_into_the_floor_raises_an_alarm_naming_the_contact(sim):
-    controller, clock, _ = sim()
-    assert controller.moveLinearCartesianAbs(pose(450, 0, 150)).id == OK
-    assert controller.moveLinearCartesianAbs(pose(450, 0, -50)).id == OK  # the soft limits allow it
-    clock.sync()
+def drive(backend, target, seconds: float) -> list[str]:
+    """Setpoints straight from the start configuration to target over `seconds`, sent to the backend
+    cycle by cycle with no planner in between (as a wrong plan would): the alarms it raised."""
+    start, cycle = PANDA.start, PANDA.control_cycle
+    alarms = []
+    for n in range(1, round(seconds / cycle) + 1):
+        s = min(1.0, n * cycle / seconds)
+        backend.command(tuple(a + (b - a) * s for a, b in zip(start, target)), 100.0)
+        backend.step(cycle)
+        alarms += [alarm.description for alarm in backend.poll_alarms()]
+    return alarms
+
+
+def test_the_hand_touching_the_floor_raises_an_alarm_naming_the_contact():
+    backend = SimBackend(PANDA)
+    alarms = drive(backend, (0.0, 100.0, 0.0, -30.0, 0.0, 120.0, 45.0), 2.0)
+    backend.close()
+    assert alarms and all(a.startswith("collision: panda_") and a.endswith(" touches the floor") for a in alarms), alarms
+
+
+def test_the_arm_folding_onto_itself_raises_an_alarm_naming_both_links():
+    """The physics does not collide the arm with itself; the periodic self-check sees it."""
+    backend = SimBackend(PANDA)
+    alarms = drive(backend, (0.0, 90.0, 0.0, -170.0, 0.0, 30.0, 45.0), 2.0)
+    backend.close()
+    assert any(re.fullmatch(r"collision: panda_link1 touches panda_\w+", a) for a in alarms), alarms
+
+
+def test_an_alarm_stops_the_arm_and_blocks_motion_until_cleared(sim):
+    """A box to pick is not an obstacle for the planner: the hand (not a finger) coming down on it
+    is a collision at run time."""
+    block = Box("the block", (100.0, 100.0, 100.0), (500.0, 90.0, 50.0), mass=5.0)
+    controller, clock, _ = sim(block)
+    assert controller.closeGripper().id == OK
+    assert controller.movePTPCartesianAbs(pose(500, 0, 250)).id == OK
+    assert controller.moveLinearCartesianAbs(pose(500, 0, 20)).id == OK
+    assert clock.sync().id == STATUS_ERR
     assert controller.getState()[1] & STATE_ALARM
     alarms = controller.getActiveAlarm()[1]
-    assert "touches the floor" in alarms[0].description and "panda_" in alarms[0].description
+    assert alarms[0].description == "collision: panda_hand touches the block"
     z = controller.getFeedbackPosCartesian()[1].carPos.z
-    assert z > -5.0  # stopped at the floor, not through it
+    assert 50 < z < 80  # stopped on the block's top (z = 100), the hand's underside above the control point
     assert controller.movePTPJointRel((0, 0, 0, 5, 0, 0, 0)).id == STATUS_ERR
     assert controller.clearAlarms().id == OK
     assert controller.moveLinearCartesianRel(pose(0, 0, 100, 0, 0, 0)).id == OK
@@ -99,6 +132,7 @@ def test_the_gripper_closes_on_a_box_and_the_box_moves_with_it(sim):
 
 
 def test_a_box_in_the_way_of_the_arm_raises_an_alarm_naming_it(sim):
+    """A fixed box the planner was not told of (this controller's planner knows no scene)."""
     wall = Box("the wall", (40.0, 400.0, 400.0), (450.0, 0.0, 200.0), fixed=True)
     controller, clock, _ = sim(wall)
     controller.movePTPCartesianAbs(pose(550, 0, 300))
@@ -174,10 +208,15 @@ def test_the_record_is_complete_when_the_program_aborts(tmp_path):
 
 
 def test_a_scene_file_beside_the_program_is_loaded(tmp_path):
-    (tmp_path / "p.scene.toml").write_text("[[boxes]]\nname = 'pillar'\nsize = [60, 60, 600]\nposition = [400, 0, 300]\nfixed = true\n")
-    code, out, err = run_mci(tmp_path, "servoON\ntry movePTPCartesianAbs pose(500, 0, 300, 180, 0, 0)\ntry sync\n"
-                                       "getActiveAlarm -> a\nprint len(a) > 0\n")
-    assert (code, out) == (0, "true\n"), err
+    (tmp_path / "p.scene.toml").write_text("[[boxes]]\nname = 'pillar'\nsize = [60, 60, 600]\nposition = [300, -400, 300]\n"
+                                          "fixed = true\n[[boxes]]\nname = 'block'\nsize = [100, 100, 100]\n"
+                                          "position = [500, 90, 50]\nmass = 5\n")
+    code, out, err = run_mci(tmp_path, "servoON\ntry movePTPCartesianAbs pose(300, -400, 300, 180, 0, 0)\nprint rc.name\n"
+                                       "closeGripper\nmovePTPCartesianAbs pose(500, 0, 250, 180, 0, 0)\n"
+                                       "moveLinearCartesianAbs pose(500, 0, 20, 180, 0, 0)\ntry sync\n"
+                                       "getActiveAlarm -> a\nprint a[0].description\n")
+    # The fixed pillar is an obstacle for the planner; the block, an object, is in the simulation.
+    assert (code, out) == (0, "VALUE_ERR\ncollision: panda_hand touches block\n"), err
 
 
 def test_import_prints_nothing(tmp_path):
@@ -227,14 +266,6 @@ def test_the_pick_and_place_example_really_moves_its_box():
     assert len(moved) == 1
     x, y, _ = after[moved[0]]
     assert abs(x - 350) < 5 and abs(y - 250) < 5
-
-
-def test_the_arm_folding_onto_itself_raises_an_alarm_naming_both_links(sim):
-    controller, clock, _ = sim()
-    assert controller.movePTPJointAbs((0.0, 90.0, 0.0, -170.0, 0.0, 30.0, 45.0)).id == OK
-    assert clock.sync().id == STATUS_ERR
-    description = controller.getActiveAlarm()[1][0].description
-    assert description.startswith("collision: panda_link1 touches panda_")
 
 
 @pytest.mark.parametrize("robot", ["panda", "xarm6", "crane_x7"])

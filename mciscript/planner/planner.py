@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
+from mciscript.planner.collision import CollisionModel
 from mciscript.planner.kinematics import ArmKinematics
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.planner.timing import PathLimits, TimingLaw
@@ -68,9 +69,12 @@ class Plan:
 
 
 class Planner:
-    def __init__(self, profile: RobotProfile):
+    def __init__(self, profile: RobotProfile, fixed_boxes=()):
+        """fixed_boxes: the scene's obstacles (name, size and position in mm, yaw in degrees), which
+        the collision pre-flight keeps the arm clear of, with the floor and the arm itself."""
         self.profile = profile
         self.kinematics = ArmKinematics(profile)
+        self.collisions = CollisionModel(profile, fixed_boxes, profile.planner.collision_margin)
         self._refused: dict[tuple, str] = {}  # recent linear moves refused, by (start, target, settings)
 
     # ---- feedback ---------------------------------------------------------------------------
@@ -91,7 +95,7 @@ class Planner:
         if not math.isfinite(velocity):
             return Plan(path, None, "ptp")
         self._check_ptp_box(path, settings)
-        return Plan(path, timed(velocity, settings.accel_time_joint, "move"), "ptp")
+        return self._collision_checked(Plan(path, timed(velocity, settings.accel_time_joint, "move"), "ptp"), settings)
 
     def check_struct_flag(self, flag: int) -> None:
         """A structFlag may use only the bits the profile defines."""
@@ -138,7 +142,7 @@ class Planner:
         if refused is not None:
             raise PlanError(refused)
         try:
-            return self._linear(start, target, settings)
+            return self._collision_checked(self._linear(start, target, settings), settings)
         except PlanError as e:
             if len(self._refused) >= 64:
                 self._refused.pop(next(iter(self._refused)))
@@ -227,6 +231,28 @@ class Planner:
                     )
 
     # ---- checks ------------------------------------------------------------------------------------
+
+    def _collision_checked(self, plan: Plan, settings) -> Plan:
+        """The collision pre-flight (planner/collision.py): the plan, or a PlanError naming the links
+        and where along the path (mm or degrees of a linear move, % of a PTP move)."""
+        if plan.limits is None:  # nothing moves
+            return plan
+        path = plan.path
+        try:
+            hit = self.collisions.check_path(path)
+        except OverflowError:
+            raise PlanError("the path is too long to check for collisions") from None
+        if hit is None:
+            return plan
+        if plan.kind == "linear":
+            start, end = (self.kinematics.control_point(q, settings.base_offset, settings.control_point_offset) for q in (path.start, path.end))
+            where = _along(math.dist(start.translation, end.translation), _rotation_angle(start, end), hit.s)
+        else:
+            where = f"{format_number(100 * hit.s)} % along the move"
+        if hit.distance <= 0.0:
+            raise PlanError(f"{where}: {hit.first} would collide with {hit.second}")
+        raise PlanError(f"{where}: {hit.first} would come {format_number(hit.distance)} mm from {hit.second}, "
+                        f"inside the collision margin of {format_number(hit.margin)} mm")
 
     @staticmethod
     def _check_joint_limits(joints, limits: tuple[LimitValue, ...], where: str) -> None:

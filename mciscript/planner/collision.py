@@ -1,0 +1,338 @@
+"""The collision pre-flight: would a planned path bring the arm into itself, the floor or a fixed box?
+
+The robot's own collision geometry (the URDF's <collision> elements) is loaded
+with Pinocchio into a coal GeometryModel, each mesh as the convex hulls of its
+parts, as PyBullet collides them; the gripper's fingers are the hull of every
+opening they can have, so that a path is safe however the gripper moves
+meanwhile. The floor is the plane z = 0 of the arm's base frame, and each
+fixed box of the scene a coal box. Pairs that are checked: every arm link
+with the floor (except the links before the first joint, which stand on it),
+with each fixed box, and with every other link more than two moving joints
+away that is not part of the same hand (the rule of the simulator's alarms).
+
+A path is walked by conservative advancement: at each checked configuration
+the distance of every pair is computed, and the next configuration is as far
+along as the pair nearest its limit allows, from a bound of how far any point
+of a link can move for a given turn of the joints. So no contact between two
+checked configurations is missed, and a path far from everything costs a few
+queries. The safety margin (profile `planner.collision_margin`) is the
+closest two checked things may come; a pair that is already closer at the
+start of a motion (the arm stopped near the floor) may move apart, not closer.
+
+Boxes that are not fixed are objects to pick: the gripper may touch them and
+they move, so they are not part of the pre-flight (the simulator's alarms
+watch them). Everything here is in metres and radians; the messages in mm.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from mciscript.planner.kinematics import ModelError, urdf_path
+from mciscript.profile import RobotProfile
+from mciscript.quiet import quiet
+
+# Between two checked configurations no point moves more than a pair's spare clearance, nor less
+# than this: a pair that moves along its limit is checked at least every RESOLUTION of motion.
+RESOLUTION = 1e-3  # m
+# A pair closer than the margin at the start may not come closer than this much below where it was.
+START_TOLERANCE = 1e-4  # m
+FINGER_OPENINGS = 5  # samples of the gripper's travel, for the hull of a revolute finger's sweep
+CYLINDER_SIDES = 24  # a cylinder's points, for a finger's hull (circumscribed: never smaller)
+MAX_CHECKS = 20000  # configurations per path; a path that needs more is refused as too long to check
+
+
+@dataclass(frozen=True)
+class Collision:
+    """The first checked configuration of a path that comes too close: where (s) and what."""
+
+    s: float
+    first: str
+    second: str
+    distance: float  # mm; 0 or less: they touch
+    margin: float  # mm
+
+
+@dataclass(frozen=True)
+class _Pair:
+    first: int
+    second: int
+
+
+class CollisionModel:
+    """The arm's collision geometry, the floor and the fixed boxes, and the pairs to check."""
+
+    def __init__(self, profile: RobotProfile, boxes=(), margin: float = 0.0):
+        """boxes: objects with name, size (mm), position (mm, arm base frame) and yaw (degrees)."""
+        self.profile = profile
+        self.margin = margin / 1000.0
+        path = urdf_path(profile)
+        try:
+            with quiet(2):  # urdfdom and assimp print their own complaints on fd 2
+                full = pin.buildModelFromUrdf(path)
+                full_geometry = pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=_package_dirs(path))
+        except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files and meshes
+            raise ModelError(f"{profile.source}: the collision geometry of {path} could not be read: {e}") from None
+        arm = [j.urdf_name for j in profile.joints]
+        fingers = list(profile.gripper.joints) if profile.gripper else []
+        locked = [i for i in range(1, full.njoints) if full.names[i] not in arm]
+        self.model, geometry = _reduced(full, full_geometry, locked, pin.neutral(full))
+        self.index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in arm])
+        self.geometry = pin.GeometryModel()
+        self.names: list[str] = []
+        parts_of: list[list[int]] = []
+        for n, obj in enumerate(geometry.geometryObjects):
+            source = full_geometry.geometryObjects[n]
+            if full.names[source.parentJoint] in fingers:
+                shapes = [(pin.SE3.Identity(), _hull(self._finger_sweep(full, full_geometry, locked, n, fingers)))]
+            else:
+                shapes = [(obj.placement, shape) for shape in _shapes(obj)]
+            parts_of.append([self._add(_link_name(source.name), obj.parentJoint, placement, shape)
+                             for placement, shape in shapes])
+        moving = [n for n, source in enumerate(full_geometry.geometryObjects) if source.parentJoint != 0]
+        pairs: list[tuple[int, int]] = []
+        floor = self._add("the floor", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0))
+        for n in moving:
+            pairs += [(part, floor) for part in parts_of[n]]
+        for box in boxes:
+            placement = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, math.radians(box.yaw)), np.array(box.position) / 1000.0)
+            index = self._add(box.name, 0, placement, coal.Box(*(np.array(box.size) / 1000.0)))
+            for n in moving:
+                pairs += [(part, index) for part in parts_of[n]]
+        hand = _hand_geometry(full, full_geometry, profile.flange_frame)
+        for a in moving:
+            for b in moving:
+                if a < b and not _touch_by_design(full, full_geometry, a, b, hand):
+                    pairs += [(pa, pb) for pa in parts_of[a] for pb in parts_of[b]]
+        for a, b in pairs:
+            self.geometry.addCollisionPair(pin.CollisionPair(a, b))
+        self.pairs = pairs
+        self.data = self.model.createData()
+        self.geometry_data = self.geometry.createData()
+        # Per pair and joint: metres a point of the pair can move, relative to the other, per radian.
+        radius = self._reach_bounds()
+        self._reach = np.array([radius[a] + radius[b] for a, b in pairs])
+
+    # ---- building ---------------------------------------------------------------------------
+
+    def _add(self, name: str, joint: int, placement: pin.SE3, shape) -> int:
+        self.names.append(name)
+        obj = pin.GeometryObject(f"{name}#{len(self.names)}", joint, placement, shape)
+        return self.geometry.addGeometryObject(obj)
+
+    def _finger_sweep(self, full, full_geometry, locked, n: int, fingers) -> np.ndarray:
+        """The points of finger geometry n at every opening, in the frame of the joint it rides on."""
+        points = []
+        q = pin.neutral(full)
+        ids = [full.getJointId(f) for f in fingers]
+        for k in range(FINGER_OPENINGS):
+            for j in ids:
+                i = full.joints[j].idx_q
+                q[i] = full.lowerPositionLimit[i] + (full.upperPositionLimit[i] - full.lowerPositionLimit[i]) * k / (FINGER_OPENINGS - 1)
+            _, geometry = _reduced(full, full_geometry, locked, q)
+            obj = geometry.geometryObjects[n]
+            points.append(_points(obj.geometry) @ obj.placement.rotation.T + obj.placement.translation)
+        return np.vstack(points)
+
+    def _reach_bounds(self) -> list[np.ndarray]:
+        """For each geometry, per joint of the arm, the farthest any of its points can be from that
+        joint's axis: the joint origins down the chain, plus the geometry's own extent."""
+        model = self.model
+        bounds = []
+        for obj in self.geometry.geometryObjects:
+            bound = np.zeros(model.nq)
+            joint = obj.parentJoint
+            if joint:
+                extent = float(np.max(np.linalg.norm(_points(obj.geometry) @ obj.placement.rotation.T
+                                                      + obj.placement.translation, axis=1)))
+                length = extent
+                while joint:
+                    prismatic = "P" in model.joints[joint].shortname()  # moves points 1 m per m
+                    bound[model.joints[joint].idx_q] = 1.0 if prismatic else length
+                    length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+                    joint = model.parents[joint]
+            bounds.append(bound)
+        return bounds
+
+    # ---- checking ---------------------------------------------------------------------------
+
+    def _q(self, joints_deg) -> np.ndarray:
+        q = np.zeros(self.model.nq)
+        q[self.index] = np.radians(joints_deg)
+        return q
+
+    def distances(self, joints_deg) -> np.ndarray:
+        """The distance of every pair (m; negative: they overlap) at one configuration."""
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self._q(joints_deg))
+        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+
+    def check_path(self, path) -> Collision | None:
+        """The first configuration of a path (planner/paths.py) that comes too close, or None."""
+        knots = [(s, self._q(joints)) for s, joints in _knots(path)]
+        d = self._distances_q(knots[0][1])
+        limit = np.minimum(self.margin, d - START_TOLERANCE)  # already closer at the start: no closer
+        s, segment = 0.0, 0
+        for _ in range(MAX_CHECKS):
+            s, segment = self._advance(knots, segment, s, d - limit)
+            q = _joints_at(knots, segment, s)
+            d = self._distances_q(q)
+            close = d < limit
+            if close.any():
+                worst = int(np.argmax(close))
+                a, b = self.pairs[worst]
+                return Collision(s, self.names[a], self.names[b], float(d[worst]) * 1000.0, self.margin * 1000.0)
+            if s >= 1.0:
+                return None
+        raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
+
+    def _distances_q(self, q: np.ndarray) -> np.ndarray:
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+        return np.fromiter((r.min_distance for r in self.geometry_data.distanceResults), float, len(self.pairs))
+
+    def _advance(self, knots, segment: int, s: float, spare: np.ndarray) -> tuple[float, int]:
+        """The farthest s from here at which no pair can have used up its spare clearance."""
+        budget = np.maximum(spare, RESOLUTION)
+        while segment < len(knots) - 1:
+            (s0, q0), (s1, q1) = knots[segment], knots[segment + 1]
+            rate = self._reach @ np.abs((q1 - q0) / (s1 - s0))  # m per unit of s, per pair
+            need = rate * (s1 - s)
+            if np.all(need <= budget):
+                budget = budget - need
+                s, segment = s1, segment + 1
+                continue
+            moving = rate > 0.0
+            return s + float(np.min(budget[moving] / rate[moving])), segment
+        return 1.0, len(knots) - 1
+
+
+def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
+    """(s, joints) where the path's straight pieces in joint space meet, from s = 0 to 1."""
+    samples = getattr(path, "samples", None)
+    if samples is None:  # a JointPath: one straight line
+        return [(0.0, path.start), (1.0, path.end)]
+    last = len(samples) - 1
+    return [(i / last, q) for i, q in enumerate(samples)]
+
+
+def _joints_at(knots, segment: int, s: float) -> np.ndarray:
+    if segment >= len(knots) - 1:
+        return knots[-1][1]
+    (s0, q0), (s1, q1) = knots[segment], knots[segment + 1]
+    return q0 + (q1 - q0) * ((s - s0) / (s1 - s0))
+
+
+def _reduced(full, geometry, locked, q):
+    if not locked:
+        return full, geometry
+    return pin.buildReducedModel(full, geometry, locked, q)
+
+
+def _package_dirs(urdf: str) -> list[str]:
+    """Where `package://` mesh names are looked for: the URDF's folder and the folders above it."""
+    folder = os.path.dirname(os.path.abspath(urdf))
+    dirs = [folder]
+    for _ in range(3):
+        folder = os.path.dirname(folder)
+        dirs.append(folder)
+    return dirs
+
+
+def _link_name(geometry_name: str) -> str:
+    """Pinocchio names a link's n-th collision element LINK_n."""
+    base, _, number = geometry_name.rpartition("_")
+    return base if number.isdigit() else geometry_name
+
+
+def _hand_geometry(full, geometry, flange: str) -> set[int]:
+    """The geometries of the flange's link and everything beyond it: one rigid hand."""
+    hand = set()
+    flange_id = full.getFrameId(flange) if full.existFrame(flange) else -1
+    for n, obj in enumerate(geometry.geometryObjects):
+        frame = obj.parentFrame
+        while frame > 0 and frame != flange_id:
+            frame = full.frames[frame].parentFrame
+        if frame == flange_id:
+            hand.add(n)
+    return hand
+
+
+def _touch_by_design(full, geometry, a: int, b: int, hand: set[int]) -> bool:
+    """Parts of the hand, and links at most two moving joints apart (as a wrist's), touch by design."""
+    if a in hand and b in hand:
+        return True
+    ja, jb = geometry.geometryObjects[a].parentJoint, geometry.geometryObjects[b].parentJoint
+    return jb in _near(full, ja) or ja in _near(full, jb)
+
+
+def _near(full, joint: int) -> set[int]:
+    near = {joint}
+    for _ in range(2):
+        if joint == 0:
+            break
+        joint = full.parents[joint]
+        near.add(joint)
+    return near
+
+
+def _shapes(obj) -> list:
+    """The coal shapes of one collision element: a mesh as the convex hulls of its parts."""
+    shape = obj.geometry
+    if not isinstance(shape, coal.BVHModelBase):
+        return [shape]
+    parts = _obj_parts(obj.meshPath) if obj.meshPath.lower().endswith(".obj") else []
+    if not parts:  # another format, or an OBJ that could not be split: Pinocchio's vertices, scaled already
+        return [_hull(np.asarray(shape.vertices()))]
+    return [_hull(points * obj.meshScale) for points in parts]
+
+
+def _obj_parts(path: str) -> list[np.ndarray]:
+    """The vertices of each part (o or g group) of an OBJ file: PyBullet collides a convex hull of each."""
+    vertices, parts, current = [], [], set()
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if line.startswith("v "):
+                vertices.append([float(v) for v in line.split()[1:4]])
+            elif line.startswith(("o ", "g ")) and current:
+                parts.append(current)
+                current = set()
+            elif line.startswith("f "):
+                for corner in line.split()[1:]:
+                    index = int(corner.split("/")[0])
+                    current.add(index - 1 if index > 0 else len(vertices) + index)
+    if current:
+        parts.append(current)
+    vertices = np.array(vertices)
+    return [vertices[sorted(p)] for p in parts if len(p) >= 4]
+
+
+def _points(shape) -> np.ndarray:
+    """Points whose convex hull holds the shape."""
+    if isinstance(shape, coal.Box):
+        h = shape.halfSide
+        return np.array([[x, y, z] for x in (-h[0], h[0]) for y in (-h[1], h[1]) for z in (-h[2], h[2])])
+    if isinstance(shape, coal.Cylinder):
+        r = shape.radius / math.cos(math.pi / CYLINDER_SIDES)
+        angles = np.linspace(0.0, 2 * math.pi, CYLINDER_SIDES, endpoint=False)
+        ring = np.column_stack([r * np.cos(angles), r * np.sin(angles)])
+        return np.vstack([np.column_stack([ring, np.full(len(ring), z)]) for z in (-shape.halfLength, shape.halfLength)])
+    if isinstance(shape, coal.Sphere):
+        r = shape.radius
+        return np.array([[x, y, z] for x in (-r, r) for y in (-r, r) for z in (-r, r)])
+    if isinstance(shape, coal.ConvexBase):
+        return np.asarray(shape.points())
+    if isinstance(shape, coal.BVHModelBase):
+        return np.asarray(shape.vertices())
+    raise ModelError(f"a collision shape of type {type(shape).__name__} is not supported")
+
+
+def _hull(points: np.ndarray):
+    vertices = coal.StdVec_Vec3s()
+    for p in np.asarray(points, dtype=float):
+        vertices.append(p)
+    return coal.Convex.convexHull(vertices, False, None)
