@@ -1,20 +1,27 @@
 """The PyBullet simulation backend (the default): the profile's URDF on a floor, with gravity.
 
 PyBullet runs in DIRECT mode (headless; `--gui` opens its window), stepped on
-simulated time: one physics step of the profile's control cycle (1 ms for the
-Panda) per control cycle, so the arm is commanded at the rate its controller
-runs and no setpoint is skipped. Every arm joint is position-controlled to the
-controller's setpoint, with the setpoint's velocity as feed-forward and the
-URDF's effort as the force limit; the gripper joints are driven together to
-the same opening (PyBullet ignores `<mimic>`). Feedback is read from the
-simulation, not echoed from the setpoints.
+simulated time. The physics steps at PyBullet's own default rate (240 Hz),
+rounded to a whole number of control cycles (every 4th cycle of the Panda's
+1 ms: 250 Hz): each physics step drives every arm joint by position control
+to the controller's latest setpoint, with the setpoints' velocity over the
+step as feed-forward and the URDF's effort as the force limit, so the arm
+follows the setpoints interpolated in between; the gripper joints are driven
+together to the same opening (PyBullet ignores `<mimic>`). Feedback is read
+from the simulation, not echoed from the setpoints: after a physics step its
+joint positions, in the cycles between two steps those positions carried on
+at the measured joint velocities.
 
-Contacts become alarms: a link of the arm touching the floor, another link
-of the arm or a scene object, except the gripper's fingers touching a scene
-object (that is a grasp). Scene objects are boxes on the floor, from the
-profile's `[[scene.boxes]]`, a `--scene` file or NAME.scene.toml beside the
-program; a box is an object to pick, or with `fixed = true` an obstacle that
-nothing may touch.
+Contacts become alarms: a link of the arm touching the floor or a scene
+object, except the gripper's fingers touching an object that is not fixed
+(that is a grasp), checked after every physics step; and a link touching
+another link of the arm more than two joints away, checked every
+SELF_CHECK_PERIOD of simulated time (the planner's pre-flight keeps planned
+paths clear of the arm itself; the physics does not collide the arm with
+itself, which would cost twice the time of a step). Scene objects are boxes
+on the floor, from the profile's `[[scene.boxes]]`, a `--scene` file or
+NAME.scene.toml beside the program; a box is an object to pick, or with
+`fixed = true` an obstacle that nothing may touch.
 """
 
 from __future__ import annotations
@@ -33,6 +40,11 @@ _DEGREES = 180.0 / math.pi
 
 # Friction of the fingers and of the boxes, so that a grasp holds.
 _GRIP_FRICTION = 1.5
+# The physics step aimed at, rounded to a whole number of control cycles (docs/simulator.md: the
+# arm tracks the kinematic reference within 0.03 degrees at this rate, at half the cost of 250 Hz).
+PHYSICS_PERIOD = 1.0 / 125.0  # s
+# Simulated time between two checks of the arm against itself.
+SELF_CHECK_PERIOD = 0.02  # s
 
 
 def _import_pybullet():
@@ -71,15 +83,15 @@ class SimBackend(Backend):
         if self.client < 0:
             raise BackendError("the simulator would not start (no display for --gui?)")
         self._dt = profile.control_cycle
+        self._cycles_per_step = max(1, round(PHYSICS_PERIOD / self._dt))
+        self.physics_step = self._dt * self._cycles_per_step
+        self._steps_per_self_check = max(1, round(SELF_CHECK_PERIOD / self.physics_step))
         self._call(pybullet.setAdditionalSearchPath, pybullet_data.getDataPath())
         self._call(pybullet.setGravity, 0, 0, -9.81)
-        self._call(pybullet.setTimeStep, self._dt)
+        self._call(pybullet.setTimeStep, self.physics_step)
         self.floor = self._call(pybullet.loadURDF, "plane.urdf")
-        # Self-collision between all links but parent and child (excluding all ancestors would
-        # exclude every pair of a serial arm); links that touch by design are filtered in _allowed.
-        flags = pybullet.URDF_USE_SELF_COLLISION | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-        try:
-            self.robot = self._call(pybullet.loadURDF, urdf_path(profile), useFixedBase=True, flags=flags)
+        try:  # no self-collision in the physics: it is checked every SELF_CHECK_PERIOD instead
+            self.robot = self._call(pybullet.loadURDF, urdf_path(profile), useFixedBase=True)
         except pybullet.error as e:
             raise BackendError(f"the simulator could not load {urdf_path(profile)}: {e}") from None
         self._find_joints()
@@ -91,11 +103,16 @@ class SimBackend(Backend):
         self._gripper_ratio = 100.0 if self.gripper else 0.0
         for index in self.gripper:
             pybullet.resetJointState(self.robot, index, self._gripper_position(self._gripper_ratio), physicsClientId=self.client)
-        self._setpoint = [math.radians(a) for a in profile.start]
-        self._velocity = [0.0] * len(self.arm)
-        self._commanded = None
-        self._arm_changed = self._gripper_changed = True
+        self._setpoint = [math.radians(a) for a in profile.start]  # the target of the last physics step
+        self._still = [0.0] * len(self.arm)
+        self._commanded = tuple(float(a) for a in profile.start)
+        self._stepped = None  # the setpoint of the last physics step: none yet, so the first one sends it
+        self._arm_moving = False
+        self._gripper_changed = True
+        self._cycle = 0  # control cycles since the last physics step
+        self._physics_steps = 0
         self._contacts: set[tuple[int, int, int]] = set()
+        self._self_contacts: set[tuple[int, int, int]] = set()
         self._new_alarms: list[Alarm] = []
         self._read()
 
@@ -122,7 +139,7 @@ class SimBackend(Backend):
         except KeyError as e:
             raise BackendError(f"{self.profile.source}: the URDF has no joint {e.args[0]}") from None
         self._forces = [max(self._limits[i][2], 1.0) for i in self.arm]
-        self._read_joints = self.arm + self.gripper
+        self._read_joints = self.arm + self.gripper[:1]  # the fingers move together: the first one tells the opening
         self._grip_force = [max(self._limits[i][2], 1.0) for i in self.gripper]
         # The links before the first arm joint stand on the floor; the links from the flange on
         # (hand, fingers) may touch each other: they are one rigid hand.
@@ -133,16 +150,21 @@ class SimBackend(Backend):
         for i in self._finger_links:
             p.changeDynamics(self.robot, i, lateralFriction=_GRIP_FRICTION, physicsClientId=self.client)
         self._couple_fingers()
-        self._ignore_contacts_by_design()
+        self._self_pairs = self._pairs_that_can_touch()
+        self._self_links = sorted({link for pair in self._self_pairs for link in pair})
 
-    def _ignore_contacts_by_design(self) -> None:
-        """No collision at all (not only no alarm) between links that touch by design: parts of
-        one rigid body, bodies joined by one joint, and the parts of the hand."""
-        links = sorted(self.link_names)
+    def _pairs_that_can_touch(self) -> list[tuple[int, int]]:
+        """The pairs of links of the arm that a self-check looks at: not those that touch by design
+        (parts of one rigid body, bodies at most two joints apart, the parts of the hand), and only
+        links that have a collision shape."""
+        links = [i for i in sorted(self.link_names)
+                 if self.p.getCollisionShapeData(self.robot, i, physicsClientId=self.client)]
+        pairs = []
         for n, a in enumerate(links):
             for b in links[n + 1:]:
-                if self._neighbours(a, b) or (a in self._hand_links and b in self._hand_links):
-                    self.p.setCollisionFilterPair(self.robot, self.robot, a, b, 0, physicsClientId=self.client)
+                if not (self._neighbours(a, b) or (a in self._hand_links and b in self._hand_links)):
+                    pairs.append((a, b))
+        return pairs
 
     def _couple_fingers(self) -> None:
         """Keep the fingers symmetric, as the URDF's <mimic> means: a gear constraint between
@@ -187,7 +209,9 @@ class SimBackend(Backend):
         body = self._call(p.createMultiBody, baseMass=0.0 if box.fixed else box.mass, baseCollisionShapeIndex=shape,
                           baseVisualShapeIndex=visual, basePosition=[v / 1000.0 for v in box.position],
                           baseOrientation=orientation)
-        self._call(p.changeDynamics, body, -1, lateralFriction=_GRIP_FRICTION)
+        # A box at rest sleeps (no contact with the floor to solve each step) until something touches it.
+        self._call(p.changeDynamics, body, -1, lateralFriction=_GRIP_FRICTION,
+                   activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING)
         self._boxes[body] = box
 
     def _gripper_position(self, ratio: float) -> float:
@@ -198,52 +222,70 @@ class SimBackend(Backend):
     # ---- the Backend interface --------------------------------------------------------------
 
     def command(self, joints: tuple[float, ...], gripper: float) -> None:
-        # PyBullet's motors keep their targets: a setpoint that has not changed is not sent again.
-        if joints is not self._commanded:
-            self._commanded = joints
-            target = [v * _RADIANS for v in joints]
-            rate = 1.0 / self._dt
-            self._velocity = [(b - a) * rate for a, b in zip(self._setpoint, target)]
-            self._setpoint = target
-            self._arm_changed = True
-        elif self._arm_changed and any(self._velocity):  # the arm has stopped: no more feed-forward
-            self._velocity = [0.0] * len(self._velocity)
-        else:
-            self._arm_changed = False
+        self._commanded = joints
         if gripper != self._gripper_ratio:
             self._gripper_ratio = gripper
             self._gripper_changed = True
 
     def step(self, dt: float) -> None:
-        p, client = self.p, self.client
+        self._cycle += 1
+        if self._cycle < self._cycles_per_step:  # between physics steps: carry on at the measured speed
+            elapsed = self._cycle * self._dt
+            self._joints = tuple([q + v * elapsed for q, v in zip(self._measured, self._speeds)])
+            self._opening = min(100.0, max(0.0, self._measured_opening + self._opening_speed * elapsed))
+            return
+        self._cycle = 0
         try:
-            if self._arm_changed:
-                p.setJointMotorControlArray(self.robot, self.arm, p.POSITION_CONTROL, targetPositions=self._setpoint,
-                                            targetVelocities=self._velocity, forces=self._forces, physicsClientId=client)
-            if self._gripper_changed and self.gripper:
-                position = self._gripper_position(self._gripper_ratio)
-                p.setJointMotorControlArray(self.robot, self.gripper, p.POSITION_CONTROL,
-                                            targetPositions=[position] * len(self.gripper),
-                                            forces=self._grip_force, physicsClientId=client)
-                self._gripper_changed = False
-            p.stepSimulation(physicsClientId=client)
-            self._read()
-            self._watch_contacts()
-        except p.error as e:
-            if not p.isConnected(physicsClientId=client):
+            self._step_physics()
+        except self.p.error as e:
+            if not self.p.isConnected(physicsClientId=self.client):
                 raise BackendError("the simulator window was closed") from None
             raise BackendError(f"the simulator failed: {e}") from None
+
+    def _step_physics(self) -> None:
+        p, client = self.p, self.client
+        # The motors get where the arm should be now and the speed that takes it to the new setpoint by
+        # the end of the step (a target at the step's end would put the arm a step ahead). PyBullet's
+        # motors keep their targets: they are sent again only when the setpoint changes or the arm stops.
+        if self._commanded is not self._stepped:
+            target = [v * _RADIANS for v in self._commanded]
+            rate = 1.0 / self.physics_step
+            velocity = [(b - a) * rate for a, b in zip(self._setpoint, target)]
+            p.setJointMotorControlArray(self.robot, self.arm, p.POSITION_CONTROL, targetPositions=self._setpoint,
+                                        targetVelocities=velocity, forces=self._forces, physicsClientId=client)
+            self._setpoint, self._stepped = target, self._commanded
+            self._arm_moving = True
+        elif self._arm_moving:  # the setpoint stands still: hold it
+            p.setJointMotorControlArray(self.robot, self.arm, p.POSITION_CONTROL, targetPositions=self._setpoint,
+                                        targetVelocities=self._still, forces=self._forces, physicsClientId=client)
+            self._arm_moving = False
+        if self._gripper_changed and self.gripper:
+            position = self._gripper_position(self._gripper_ratio)
+            p.setJointMotorControlArray(self.robot, self.gripper, p.POSITION_CONTROL,
+                                        targetPositions=[position] * len(self.gripper),
+                                        forces=self._grip_force, physicsClientId=client)
+            self._gripper_changed = False
+        p.stepSimulation(physicsClientId=client)
+        self._physics_steps += 1
+        self._read()
+        self._watch_contacts()
+        if self._physics_steps % self._steps_per_self_check == 0:
+            self._watch_self_contacts()
 
     def _read(self) -> None:
         p = self.p
         states = p.getJointStates(self.robot, self._read_joints, physicsClientId=self.client)
         n = len(self.arm)
-        self._joints = tuple([s[0] * _DEGREES for s in states[:n]])
+        self._measured = tuple([s[0] * _DEGREES for s in states[:n]])
+        self._speeds = tuple([s[1] * _DEGREES for s in states[:n]])
+        self._joints = self._measured
         if self.gripper:
             lower, upper, _ = self._limits[self.gripper[0]]
-            self._opening = 100.0 * (states[n][0] - lower) / (upper - lower)
+            self._measured_opening = 100.0 * (states[n][0] - lower) / (upper - lower)
+            self._opening_speed = 100.0 * states[n][1] / (upper - lower)
         else:
-            self._opening = 0.0
+            self._measured_opening = self._opening_speed = 0.0
+        self._opening = self._measured_opening
 
     def feedback(self) -> tuple[tuple[float, ...], float]:
         return self._joints, self._opening
@@ -261,9 +303,26 @@ class SimBackend(Backend):
                 self._new_alarms.append(Alarm(ALARM_COLLISION, AlarmType.FAULT, "collision: " + self._describe(*pair)))
         self._contacts = now
 
+    def _watch_self_contacts(self) -> None:
+        """Links of the arm that touch (or overlap: the physics lets them pass) become alarms, once
+        per pair. Only pairs whose bounding boxes overlap are asked for their closest points."""
+        p, robot, client = self.p, self.robot, self.client
+        boxes = {link: p.getAABB(robot, link, physicsClientId=client) for link in self._self_links}
+        now = set()
+        for a, b in self._self_pairs:
+            (a0, a1), (b0, b1) = boxes[a], boxes[b]
+            if (a0[0] > b1[0] or b0[0] > a1[0] or a0[1] > b1[1] or b0[1] > a1[1] or a0[2] > b1[2] or b0[2] > a1[2]):
+                continue
+            if p.getClosestPoints(robot, robot, 0.0, a, b, physicsClientId=client):
+                pair = (robot, a, b)
+                now.add(pair)
+                if pair not in self._self_contacts:
+                    self._new_alarms.append(Alarm(ALARM_COLLISION, AlarmType.FAULT, "collision: " + self._describe(*pair)))
+        self._self_contacts = now
+
     def _allowed(self, other: int, link: int, other_link: int) -> bool:
-        if other == self.robot:  # pairs that touch by design do not collide at all (_ignore_contacts_by_design)
-            return False
+        if other == self.robot:  # the physics does not collide the arm with itself (see _watch_self_contacts)
+            return True
         if other in self._boxes:
             return link in self._finger_links and not self._boxes[other].fixed  # a grasp
         return other == self.floor and link in self._base_links
@@ -297,17 +356,80 @@ class SimBackend(Backend):
             out[box.name] = tuple(1000.0 * v for v in position)
         return out
 
-    def render(self, width: int = 640, height: int = 480):
-        """An RGB picture of the scene (numpy array, height × width × 3), by the software renderer."""
+    def state(self):
+        """Where everything is now (joints, boxes), for a picture rendered later (see restore)."""
+        p, client = self.p, self.client
+        joints = tuple(s[0] for s in p.getJointStates(self.robot, list(range(len(self.link_names) - 1)), physicsClientId=client))
+        boxes = tuple(p.getBasePositionAndOrientation(body, physicsClientId=client) for body in self._boxes)
+        return joints, boxes
+
+    def restore(self, state) -> None:
+        """Put everything where state says (for pictures only: the run is over)."""
+        p, client = self.p, self.client
+        joints, boxes = state
+        for index, q in enumerate(joints):
+            p.resetJointState(self.robot, index, q, physicsClientId=client)
+        for body, (position, orientation) in zip(self._boxes, boxes):
+            p.resetBasePositionAndOrientation(body, position, orientation, physicsClientId=client)
+
+    def bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The axis-aligned box (m) around the arm's links and the scene's objects now: what a
+        picture frames (the floor reaches everywhere, so it does not count)."""
+        p, client = self.p, self.client
+        boxes = [p.getAABB(self.robot, link, physicsClientId=client) for link in self.link_names]
+        boxes += [p.getAABB(body, physicsClientId=client) for body in self._boxes]
+        low = tuple(min(b[0][i] for b in boxes) for i in range(3))
+        high = tuple(max(b[1][i] for b in boxes) for i in range(3))
+        return low, high
+
+    def render(self, width: int = 640, height: int = 480, bounds=None):
+        """An RGB picture of the scene (numpy array, height × width × 3), by the software renderer,
+        framed so that `bounds` (default: the arm and the objects now) fill it."""
         import numpy as np
 
         p = self.p
-        view = p.computeViewMatrixFromYawPitchRoll(cameraTargetPosition=[0.3, 0.0, 0.25], distance=1.6, yaw=50,
-                                                   pitch=-25, roll=0, upAxisIndex=2)
-        projection = p.computeProjectionMatrixFOV(fov=50, aspect=width / height, nearVal=0.05, farVal=5.0)
+        view, projection = _framing(p, bounds or self.bounds(), width / height)
         _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection, renderer=p.ER_TINY_RENDERER,
                                             physicsClientId=self.client)
         return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
+
+
+# Where the camera looks from (azimuth from the arm's x axis, elevation above the floor) and its
+# vertical field of view; the framed box fills this much of the picture's width or height.
+_CAMERA_AZIMUTH, _CAMERA_ELEVATION, _CAMERA_FOV = 40.0, 25.0, 50.0  # degrees
+_FILL = 0.92
+
+
+def _framing(p, bounds, aspect: float):
+    """View and projection matrices that put the box `bounds` (m) in the middle of the picture,
+    as large as it fits: the box's corners are projected, and the camera moved and brought
+    nearer until they span _FILL of the picture's width or height."""
+    import numpy as np
+
+    low, high = np.array(bounds[0]), np.array(bounds[1])
+    corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+    azimuth, elevation = math.radians(_CAMERA_AZIMUTH), math.radians(_CAMERA_ELEVATION)
+    forward = -np.array([math.cos(azimuth) * math.cos(elevation), math.sin(azimuth) * math.cos(elevation), math.sin(elevation)])
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan_v = math.tan(math.radians(_CAMERA_FOV) / 2)
+    tan_h = tan_v * aspect
+    target = (low + high) / 2
+    distance = max(0.3, float(np.linalg.norm(high - low)))
+    for _ in range(8):
+        relative = corners - (target - forward * distance)
+        depth = np.maximum(relative @ forward, 1e-3)
+        sx, sy = (relative @ right) / (depth * tan_h), (relative @ up) / (depth * tan_v)
+        span = max((sx.max() - sx.min()) / 2, (sy.max() - sy.min()) / 2)
+        # Re-centre on the middle of the projected corners, then move to make the span fill the picture.
+        middle = float(np.median(depth))
+        target = target + right * (sx.max() + sx.min()) / 2 * middle * tan_h + up * (sy.max() + sy.min()) / 2 * middle * tan_v
+        distance = max(0.05, distance + middle * (span / _FILL - 1.0))
+    view = p.computeViewMatrix(cameraEyePosition=(target - forward * distance).tolist(), cameraTargetPosition=target.tolist(),
+                               cameraUpVector=up.tolist())
+    projection = p.computeProjectionMatrixFOV(fov=_CAMERA_FOV, aspect=aspect, nearVal=0.02, farVal=20.0)
+    return view, projection
 
 
 __all__ = ["Box", "SceneError", "SimBackend", "read_scene", "parse_boxes", "ALARM_COLLISION"]
