@@ -159,34 +159,48 @@ def write_snapshot(backend, path: str) -> None:
 class Movie:
     """Frames of the simulation every MOVIE_FRAME_PERIOD of simulated time, written as a GIF.
 
-    Memory is bounded: frames are kept as 256-colour images (a quarter of the RGB size), and
-    when a long run has MAX_MOVIE_FRAMES of them every other one is dropped and the period
-    doubles, so the movie of a long program still plays in real time, at a lower frame rate."""
+    While the program runs, each frame is only where everything is (the backend's state); the
+    pictures are rendered at the end, all with one camera that frames the arm and the scene's
+    objects over the whole run, so that they fill the picture and it does not jump. When a long
+    run has MAX_MOVIE_FRAMES frames every other one is dropped and the period doubles, so the
+    movie of a long program still plays in real time, at a lower frame rate."""
 
     def __init__(self, controller, backend, width: int = 320, height: int = 240):
         self.backend, self.width, self.height = backend, width, height
-        self.frames = []
+        self.frames = []  # backend states
         self.period = MOVIE_FRAME_PERIOD
         self._next = 0.0
         controller.cycle_hooks.append(self.on_cycle)
 
     def on_cycle(self, controller) -> None:
         if controller.now + 1e-9 >= self._next:
-            self.frames.append(self._frame())
+            self.frames.append(self.backend.state())
             self._next += self.period
             if len(self.frames) >= MAX_MOVIE_FRAMES:  # the next frame is due at an even multiple: _next stays
                 del self.frames[1::2]
                 self.period *= 2
 
-    def _frame(self):
+    def write(self, path: str) -> None:
         from PIL import Image
 
-        return Image.fromarray(self.backend.render(self.width, self.height)).quantize(256)
-
-    def write(self, path: str) -> None:
-        if not self.frames:
-            self.frames.append(self._frame())
-        first, rest = self.frames[0], self.frames[1:]
+        backend = self.backend
+        end = backend.state()
+        states = self.frames or [end]
+        try:
+            low, high = [], []
+            for state in states:
+                backend.restore(state)
+                bounds = backend.bounds()
+                low.append(bounds[0])
+                high.append(bounds[1])
+            bounds = (tuple(map(min, zip(*low))), tuple(map(max, zip(*high))))
+            pictures = []
+            for state in states:
+                backend.restore(state)
+                pictures.append(Image.fromarray(backend.render(self.width, self.height, bounds)).quantize(256))
+        finally:
+            backend.restore(end)
+        first, rest = pictures[0], pictures[1:]
         first.save(path, format="GIF", save_all=True, append_images=rest, duration=round(self.period * 1000), loop=0)
 
 

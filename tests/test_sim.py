@@ -181,18 +181,40 @@ def test_record_plot_snapshot_and_movie(tmp_path):
 def test_a_long_movie_keeps_a_bounded_number_of_frames():
     from types import SimpleNamespace
 
-    import numpy as np
-
     from mciscript.recording import MAX_MOVIE_FRAMES, Movie
 
     controller = SimpleNamespace(now=0.0, cycle_hooks=[])
-    backend = SimpleNamespace(render=lambda w, h: np.zeros((h, w, 3), dtype=np.uint8))
+    backend = SimpleNamespace(state=lambda: None)
     movie = Movie(controller, backend, width=8, height=6)
     for step in range(1, 600_001):  # ten simulated minutes of 1 ms cycles
         controller.now = step * 0.001
         movie.on_cycle(controller)
     assert MAX_MOVIE_FRAMES // 2 <= len(movie.frames) < MAX_MOVIE_FRAMES
     assert abs(len(movie.frames) * movie.period - 600.0) < 2 * movie.period  # it still spans the whole run
+
+
+@pytest.mark.parametrize("scene", ["pick_place", "palletise"])
+def test_pictures_frame_the_arm_and_the_objects_so_that_they_fill_the_picture(scene):
+    import numpy as np
+
+    from mciscript.backends.sim import _framing
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "programs", "examples")
+    backend = SimBackend(PANDA, scene=read_scene(os.path.join(folder, f"{scene}.scene.toml")))
+    p, width, height = backend.p, 320, 240
+    view, projection = _framing(p, backend.bounds(), width / height)
+    _, _, _, _, segmentation = p.getCameraImage(width, height, view, projection, renderer=p.ER_TINY_RENDERER,
+                                                physicsClientId=backend.client)
+    backend.close()
+    seen = np.reshape(np.asarray(segmentation), (height, width))
+    ids = seen & ((1 << 24) - 1)  # the low bits are the body
+    things = (seen >= 0) & (ids != backend.floor)
+    rows, columns = np.nonzero(things)
+    # Every object is in the picture, and together they span most of its width or height without leaving it.
+    assert {int(i) for i in np.unique(ids[things])} == {backend.robot, *backend._boxes}
+    spans = ((rows.max() - rows.min() + 1) / height, (columns.max() - columns.min() + 1) / width)
+    assert max(spans) > 0.8, spans
+    assert rows.min() > 0 and columns.min() > 0 and rows.max() < height - 1 and columns.max() < width - 1
 
 
 def test_the_record_is_complete_when_the_program_aborts(tmp_path):
