@@ -79,6 +79,25 @@ def simulated_rate() -> tuple[float, float]:
     return clock.now(), wall
 
 
+def preflight_cost(repeats: int, baseline: float) -> None:
+    """The collision pre-flight's share of queuing a motion: the check alone on each move type's
+    planned path (planner/collision.py), against the bare Ruckig baseline and the whole plan."""
+    controller = Controller(load_profile("panda"))
+    controller.servoON()
+    planner, settings = controller.planner, controller.settings
+    cases = [
+        ("movePTPJointAbs", lambda: planner.ptp_joint(READY, JOINT_TARGET, settings)),
+        ("movePTPCartesianAbs", lambda: planner.ptp_cartesian(READY, POSE, settings)),
+        ("moveLinearCartesianAbs", lambda: planner.linear(READY, POSE, settings)),
+    ]
+    print("collision pre-flight per queued motion (the check alone):")
+    for command, plan in cases:
+        path = plan().path
+        whole = median_time(repeats, plan)
+        check = median_time(repeats, lambda: planner.collisions.check_path(path))
+        print(f"  {command:24} {check * 1e3:8.3f} ms   {check / baseline:8.0f}x Ruckig   {100 * check / whole:5.1f} % of the plan")
+
+
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 200
     controller = Controller(load_profile("panda"))
@@ -93,6 +112,7 @@ def main() -> None:
     for command, argument in cases:
         t = plan_time(controller, command, argument, repeats)
         print(f"  {command:24} {t * 1e3:8.3f} ms per queued motion   {t / baseline:8.0f}x Ruckig")
+    preflight_cost(repeats, baseline)
     simulated, wall = simulated_rate()
     print(f"20-motion program on the kinematic backend: {simulated:.2f} s simulated in {wall:.3f} s wall "
           f"= {simulated / wall:.1f} simulated seconds per wall second")

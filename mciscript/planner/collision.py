@@ -116,8 +116,10 @@ class CollisionModel:
         self.data = self.model.createData()
         self.geometry_data = self.geometry.createData()
         # Per pair and joint: metres a point of the pair can move, relative to the other, per radian.
+        # A joint up the chain of both moves them together: it does not change their distance.
         radius = self._reach_bounds()
-        self._reach = np.array([radius[a] + radius[b] for a, b in pairs])
+        chains = [self._chain(obj.parentJoint) for obj in self.geometry.geometryObjects]
+        self._reach = np.array([(radius[a] + radius[b]) * ~(chains[a] & chains[b]) for a, b in pairs])
 
     # ---- building ---------------------------------------------------------------------------
 
@@ -139,6 +141,14 @@ class CollisionModel:
             obj = geometry.geometryObjects[n]
             points.append(_points(obj.geometry) @ obj.placement.rotation.T + obj.placement.translation)
         return np.vstack(points)
+
+    def _chain(self, joint: int) -> np.ndarray:
+        """Per q index: is that joint this one or up the chain from it?"""
+        chain = np.zeros(self.model.nq, dtype=bool)
+        while joint:
+            chain[self.model.joints[joint].idx_q] = True
+            joint = self.model.parents[joint]
+        return chain
 
     def _reach_bounds(self) -> list[np.ndarray]:
         """For each geometry, per joint of the arm, the farthest any of its points can be from that
@@ -174,41 +184,58 @@ class CollisionModel:
 
     def check_path(self, path) -> Collision | None:
         """The first configuration of a path (planner/paths.py) that comes too close, or None."""
-        knots = [(s, self._q(joints)) for s, joints in _knots(path)]
-        d = self._distances_q(knots[0][1])
+        knots = _knots(path)
+        positions = np.array([s for s, _ in knots])
+        joints = np.radians(np.array([q for _, q in knots]))
+        # travel[k, p]: how far pair p can have moved towards each other from the start to knot k (m).
+        steps = np.abs(np.diff(joints, axis=0)) @ self._reach[:, self.index].T
+        travel = np.vstack([np.zeros(len(self.pairs)), np.cumsum(steps, axis=0)])
+        segment, f = 0, 0.0  # where along the path: a fraction f of the segment from knot `segment`
+        d = self._distances_at(joints, segment, f)
         limit = np.minimum(self.margin, d - START_TOLERANCE)  # already closer at the start: no closer
-        s, segment = 0.0, 0
         for _ in range(MAX_CHECKS):
-            s, segment = self._advance(knots, segment, s, d - limit)
-            q = _joints_at(knots, segment, s)
-            d = self._distances_q(q)
+            segment, f = _advance(travel, segment, f, np.maximum(d - limit, RESOLUTION))
+            d = self._distances_at(joints, segment, f)
             close = d < limit
             if close.any():
                 worst = int(np.argmax(close))
                 a, b = self.pairs[worst]
-                return Collision(s, self.names[a], self.names[b], float(d[worst]) * 1000.0, self.margin * 1000.0)
-            if s >= 1.0:
+                s = positions[segment] + f * (positions[min(segment + 1, len(knots) - 1)] - positions[segment])
+                return Collision(float(s), self.names[a], self.names[b], float(d[worst]) * 1000.0, self.margin * 1000.0)
+            if segment >= len(knots) - 1:
                 return None
         raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
 
-    def _distances_q(self, q: np.ndarray) -> np.ndarray:
+    def _distances_at(self, joints: np.ndarray, segment: int, f: float) -> np.ndarray:
+        q = np.zeros(self.model.nq)
+        if segment >= len(joints) - 1:
+            q[self.index] = joints[-1]
+        else:
+            q[self.index] = joints[segment] + f * (joints[segment + 1] - joints[segment])
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
         return np.fromiter((r.min_distance for r in self.geometry_data.distanceResults), float, len(self.pairs))
 
-    def _advance(self, knots, segment: int, s: float, spare: np.ndarray) -> tuple[float, int]:
-        """The farthest s from here at which no pair can have used up its spare clearance."""
-        budget = np.maximum(spare, RESOLUTION)
-        while segment < len(knots) - 1:
-            (s0, q0), (s1, q1) = knots[segment], knots[segment + 1]
-            rate = self._reach @ np.abs((q1 - q0) / (s1 - s0))  # m per unit of s, per pair
-            need = rate * (s1 - s)
-            if np.all(need <= budget):
-                budget = budget - need
-                s, segment = s1, segment + 1
-                continue
-            moving = rate > 0.0
-            return s + float(np.min(budget[moving] / rate[moving])), segment
-        return 1.0, len(knots) - 1
+
+def _advance(travel: np.ndarray, segment: int, f: float, budget: np.ndarray) -> tuple[int, float]:
+    """The farthest point from here (segment, fraction) at which no pair can have used up its
+    budget of clearance; (last knot, 0) when the end of the path is within reach."""
+    last = len(travel) - 1
+    if segment >= last:
+        return last, 0.0
+    here = travel[segment] + f * (travel[segment + 1] - travel[segment])
+    reach = here + budget
+    beyond = np.any(travel[segment + 1:] > reach, axis=1)
+    if not beyond.any():
+        return last, 0.0
+    end = segment + 1 + int(np.argmax(beyond))  # the first knot out of reach; its segment starts one before
+    start = end - 1
+    base = travel[start] if start > segment else here
+    step = travel[end] - base
+    over = travel[end] > reach
+    fraction = float(np.min((reach[over] - base[over]) / step[over]))
+    if start > segment:
+        return start, fraction
+    return segment, f + fraction * (1.0 - f)
 
 
 def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
@@ -218,13 +245,6 @@ def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
         return [(0.0, path.start), (1.0, path.end)]
     last = len(samples) - 1
     return [(i / last, q) for i, q in enumerate(samples)]
-
-
-def _joints_at(knots, segment: int, s: float) -> np.ndarray:
-    if segment >= len(knots) - 1:
-        return knots[-1][1]
-    (s0, q0), (s1, q1) = knots[segment], knots[segment + 1]
-    return q0 + (q1 - q0) * ((s - s0) / (s1 - s0))
 
 
 def _reduced(full, geometry, locked, q):
