@@ -43,6 +43,8 @@ _GRIP_FRICTION = 1.5
 # The physics step aimed at, rounded to a whole number of control cycles (docs/simulator.md: the
 # arm tracks the kinematic reference within 0.03 degrees at this rate, at half the cost of 250 Hz).
 PHYSICS_PERIOD = 1.0 / 125.0  # s
+# Joint speeds below this (degree/s) are rest: the feedback between physics steps is not carried on.
+_STILL = 1e-3
 # Simulated time between two checks of the arm against itself.
 SELF_CHECK_PERIOD = 0.02  # s
 
@@ -230,6 +232,8 @@ class SimBackend(Backend):
     def step(self, dt: float) -> None:
         self._cycle += 1
         if self._cycle < self._cycles_per_step:  # between physics steps: carry on at the measured speed
+            if not self._moving:
+                return
             elapsed = self._cycle * self._dt
             self._joints = tuple([q + v * elapsed for q, v in zip(self._measured, self._speeds)])
             self._opening = min(100.0, max(0.0, self._measured_opening + self._opening_speed * elapsed))
@@ -279,6 +283,7 @@ class SimBackend(Backend):
         self._measured = tuple([s[0] * _DEGREES for s in states[:n]])
         self._speeds = tuple([s[1] * _DEGREES for s in states[:n]])
         self._joints = self._measured
+        self._moving = max(map(abs, self._speeds)) > _STILL or (self.gripper and abs(states[n][1]) > 1e-6)
         if self.gripper:
             lower, upper, _ = self._limits[self.gripper[0]]
             self._measured_opening = 100.0 * (states[n][0] - lower) / (upper - lower)

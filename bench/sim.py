@@ -8,7 +8,8 @@ Side by side in this run:
   240 Hz, without self-collision, for the same simulated time, replaying the
   joint setpoints recorded from the mciscript run (one motor command and one
   physics step per step, nothing else): what PyBullet alone costs.
-The figure that counts is the ratio of the two (target: at most 3).
+The figure that counts is the ratio of the two (target: at most 3), in wall time; the CPU
+time of each is printed too, as the machine is shared and wall time counts others' work.
 Usage: python bench/sim.py [REPEATS]
 """
 
@@ -21,6 +22,7 @@ import statistics
 import sys
 import time
 
+from mciscript.backends.kinematic import KinematicBackend
 from mciscript.backends.sim import SimBackend, _import_pybullet, read_scene
 from mciscript.checker import analyse
 from mciscript.controller import Controller
@@ -37,30 +39,31 @@ SCENE = os.path.join(ROOT, "programs", "examples", "pick_place.scene.toml")
 BARE_RATE = 240.0  # Hz: PyBullet's default time step
 
 
-def run_program(profile, record: bool = False):
-    """(simulated s, start-up wall s, wall s beyond start-up, setpoints) of the example."""
+def run_program(profile, record: bool = False, kinematic: bool = False):
+    """(simulated s, start-up wall s, (wall s, CPU s) beyond start-up, setpoints) of the example,
+    on the simulator (or on the kinematic backend: what the controller, planner and interpreter cost)."""
     program, resolution, errors = analyse(read_source(PROGRAM), os.path.dirname(PROGRAM))
     assert not errors, errors[0].format()
     boxes = read_scene(SCENE)
     t0 = time.perf_counter()
     planner = Planner(profile, tuple(b for b in boxes if b.fixed))
-    backend = SimBackend(profile, scene=boxes)
+    backend = KinematicBackend(profile) if kinematic else SimBackend(profile, scene=boxes)
     controller = Controller(profile, backend, planner)
     clock = SimulatedClock(controller)
     setpoints: list = []
     if record:
         controller.cycle_hooks.append(lambda c: setpoints.append((c.now, c.setpoint)))
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     Interpreter(controller, clock, io.StringIO()).run(program, resolution)
     clock.drain()
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     assert controller.getActiveAlarm()[1] == (), controller.getActiveAlarm()
     backend.close()
-    return clock.now(), t1 - t0, t2 - t1, setpoints
+    return clock.now(), t1 - t0, (t2 - t1, c2 - c1), setpoints
 
 
 def bare_pybullet(profile, setpoints, simulated: float) -> float:
-    """Wall seconds of the bare loop (the set-up not counted): 240 Hz, no self-collision."""
+    """(wall s, CPU s) of the bare loop (the set-up not counted): 240 Hz, no self-collision."""
     p = _import_pybullet()
     import pybullet_data
 
@@ -79,32 +82,36 @@ def bare_pybullet(profile, setpoints, simulated: float) -> float:
     cycle = profile.control_cycle
     targets = [[math.radians(a) for a in setpoints[min(len(setpoints) - 1, round(k / BARE_RATE / cycle))][1]]
                for k in range(1, steps + 1)]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for target in targets:
         p.setJointMotorControlArray(robot, arm, p.POSITION_CONTROL, targetPositions=target, physicsClientId=client)
         p.stepSimulation(physicsClientId=client)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     p.disconnect(physicsClientId=client)
-    return wall
+    return wall, cpu
 
 
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     profile = load_profile("panda")
     simulated, _, _, setpoints = run_program(profile, record=True)  # also warms imports and disk caches
-    startups, runs, bares = [], [], []
-    for _ in range(repeats):  # interleaved, so that both see the same load of the machine
+    startups, runs, bares, kinematics = [], [], [], []
+    for _ in range(repeats):  # interleaved, so that all see the same load of the machine
         _, startup, run, _ = run_program(profile)
         startups.append(startup)
         runs.append(run)
         bares.append(bare_pybullet(profile, setpoints, simulated))
-    run, bare, startup = statistics.median(runs), statistics.median(bares), statistics.median(startups)
+        kinematics.append(run_program(profile, kinematic=True)[2])
+    startup = statistics.median(startups)
+    (run, run_cpu), (bare, bare_cpu), (kinematic, _) = (tuple(map(statistics.median, zip(*times)))
+                                                        for times in (runs, bares, kinematics))
     print(f"{os.path.relpath(PROGRAM, ROOT)}: {simulated:.2f} s simulated, median of {repeats}")
-    print(f"  mciscript on the sim backend, beyond start-up  {run:7.3f} s wall = {simulated / run:6.1f} simulated s per wall s"
-          f"  (start-up {startup:.3f} s)")
-    print(f"  bare PyBullet loop, {BARE_RATE:.0f} Hz, no self-collision   {bare:7.3f} s wall = {simulated / bare:6.1f} simulated s per wall s")
-    print(f"ratio mciscript / bare PyBullet: {run / bare:.2f}x (target <= 3x)")
-
+    print(f"  mciscript on the sim backend, beyond start-up  {run:7.3f} s wall = {simulated / run:6.1f} simulated s per wall s,"
+          f" {run_cpu:.3f} s CPU  (start-up {startup:.3f} s)")
+    print(f"  bare PyBullet loop, {BARE_RATE:.0f} Hz, no self-collision   {bare:7.3f} s wall = {simulated / bare:6.1f} simulated s per wall s,"
+          f" {bare_cpu:.3f} s CPU")
+    print(f"ratio mciscript / bare PyBullet: {run / bare:.2f}x wall, {run_cpu / bare_cpu:.2f}x CPU (target <= 3x); "
+          f"of it the kinematic backend's run (controller, planner, interpreter): {kinematic / bare:.2f}x")
 
 if __name__ == "__main__":
     main()

@@ -235,9 +235,10 @@ _MIDDLE = (
         Cartesian speed ratio. The motion starts where the previous queued
         motion ends, or at the current pose when the queue is empty. A path that
         leaves the reach or the soft limits, passes through a singularity, breaks
-        a joint limit or would need more than the joint speed limits is refused
-        with VALUE_ERR before anything moves, the comment saying where along the
-        path and why. elbow fixes the redundant joint (free keeps it) and is
+        a joint limit, would need more than the joint speed limits, or would
+        bring the arm closer than the collision margin to itself, the floor or a
+        fixed obstacle is refused with VALUE_ERR before anything moves, the
+        comment saying where along the path and why. elbow fixes the redundant joint (free keeps it) and is
         ignored on a 6-joint arm. OK means accepted, not arrived.""",
     ),
     _c(
@@ -261,8 +262,10 @@ _MIDDLE = (
         line. structFlag 0 takes the solution nearest the start configuration;
         other bits select a branch as the robot profile defines. elbow fixes the
         redundant joint (free keeps it) and is ignored on a 6-joint arm. A target
-        out of reach or outside the joint limits, or a path that leaves the
-        Cartesian soft limits, gives VALUE_ERR and nothing is queued. OK means
+        out of reach or outside the joint limits, a path that leaves the
+        Cartesian soft limits, or one that would bring the arm closer than the
+        collision margin to itself, the floor or a fixed obstacle gives VALUE_ERR
+        naming the links and the % of the way, and nothing is queued. OK means
         accepted, not arrived.""",
     ),
     _c(
@@ -285,9 +288,11 @@ _MIDDLE = (
         time-synchronised, jerk-limited profile, each joint no faster than its
         maximum speed times the joint speed ratio, the acceleration from rest
         taking the joint acceleration time. A list of the wrong length, a value
-        that is not finite, a joint outside its soft limits, or a control-point
-        path that leaves the Cartesian soft limits gives VALUE_ERR and nothing
-        is queued. OK means the motion was accepted; sync waits until it has
+        that is not finite, a joint outside its soft limits, a control-point
+        path that leaves the Cartesian soft limits, or a path that would bring
+        the arm closer than the collision margin to itself, the floor or a fixed
+        obstacle gives VALUE_ERR (naming the links and the % of the way) and
+        nothing is queued. OK means the motion was accepted; sync waits until it has
         finished.""",
     ),
     _c(
