@@ -41,8 +41,12 @@ _DEGREES = 180.0 / math.pi
 # Friction of the fingers and of the boxes, so that a grasp holds.
 _GRIP_FRICTION = 1.5
 # The physics step aimed at, rounded to a whole number of control cycles (docs/simulator.md: the
-# arm tracks the kinematic reference within 0.03 degrees at this rate, at half the cost of 250 Hz).
+# arm tracks the kinematic reference within 0.014 degrees at this rate, at half the cost of 250 Hz).
 PHYSICS_PERIOD = 1.0 / 125.0  # s
+# The share of a joint's position error its motor corrects in one physics step. PyBullet's default
+# 0.1 suits 1 ms steps; at 8 ms it leaves the arm 0.003 degrees low under gravity at rest, 1 (the whole
+# error at once; the velocity feed-forward does the rest) 0.0003.
+_POSITION_GAIN = 1.0
 # Joint speeds below this (degree/s) are rest: the feedback between physics steps is not carried on.
 _STILL = 1e-3
 # Simulated time between two checks of the arm against itself.
@@ -107,6 +111,7 @@ class SimBackend(Backend):
             pybullet.resetJointState(self.robot, index, self._gripper_position(self._gripper_ratio), physicsClientId=self.client)
         self._setpoint = [math.radians(a) for a in profile.start]  # the target of the last physics step
         self._still = [0.0] * len(self.arm)
+        self._gains = [_POSITION_GAIN] * len(self.arm)
         self._commanded = tuple(float(a) for a in profile.start)
         self._stepped = None  # the setpoint of the last physics step: none yet, so the first one sends it
         self._arm_moving = False
@@ -256,12 +261,14 @@ class SimBackend(Backend):
             rate = 1.0 / self.physics_step
             velocity = [(b - a) * rate for a, b in zip(self._setpoint, target)]
             p.setJointMotorControlArray(self.robot, self.arm, p.POSITION_CONTROL, targetPositions=self._setpoint,
-                                        targetVelocities=velocity, forces=self._forces, physicsClientId=client)
+                                        targetVelocities=velocity, forces=self._forces, positionGains=self._gains,
+                                        physicsClientId=client)
             self._setpoint, self._stepped = target, self._commanded
             self._arm_moving = True
         elif self._arm_moving:  # the setpoint stands still: hold it
             p.setJointMotorControlArray(self.robot, self.arm, p.POSITION_CONTROL, targetPositions=self._setpoint,
-                                        targetVelocities=self._still, forces=self._forces, physicsClientId=client)
+                                        targetVelocities=self._still, forces=self._forces, positionGains=self._gains,
+                                        physicsClientId=client)
             self._arm_moving = False
         if self._gripper_changed and self.gripper:
             position = self._gripper_position(self._gripper_ratio)

@@ -250,6 +250,9 @@ def test_missing_key_is_named(tmp_path, old, key):
             "key 'defaults.control_point_offset.xyz' must be a list of finite numbers",
         ),
         ("[urdf]", "urdf = 3\n[other]", "key 'urdf' must be a table, got 3"),
+        ("[defaults]", "[planner]\ncollision_margin = -1\n\n[defaults]", "key 'planner.collision_margin' must be 0..100 mm, got -1"),
+        ("[defaults]", "[planner]\ncollision_margin = 500\n\n[defaults]", "key 'planner.collision_margin' must be 0..100 mm, got 500"),
+        ("[defaults]", "[planner]\ncollision_margin = '5'\n\n[defaults]", "key 'planner.collision_margin' must be a finite number"),
     ],
 )
 def test_invalid_value_is_named(tmp_path, old, new, expected):

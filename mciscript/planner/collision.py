@@ -59,52 +59,26 @@ class Collision:
     margin: float  # mm
 
 
-@dataclass(frozen=True)
-class _Pair:
-    first: int
-    second: int
-
-
 class CollisionModel:
     """The arm's collision geometry, the floor and the fixed boxes, and the pairs to check."""
 
     def __init__(self, profile: RobotProfile, boxes=(), margin: float = 0.0):
         """boxes: objects with name, size (mm), position (mm, arm base frame) and yaw (degrees)."""
-        self.profile = profile
         self.margin = margin / 1000.0
-        path = urdf_path(profile)
-        try:
-            with quiet(2):  # urdfdom and assimp print their own complaints on fd 2
-                full = pin.buildModelFromUrdf(path)
-                full_geometry = pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=_package_dirs(path))
-        except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files and meshes
-            raise ModelError(f"{profile.source}: the collision geometry of {path} could not be read: {e}") from None
+        full, full_geometry = _load(profile)
         arm = [j.urdf_name for j in profile.joints]
-        fingers = list(profile.gripper.joints) if profile.gripper else []
         locked = [i for i in range(1, full.njoints) if full.names[i] not in arm]
         self.model, geometry = _reduced(full, full_geometry, locked, pin.neutral(full))
         self.index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in arm])
         self.geometry = pin.GeometryModel()
         self.names: list[str] = []
-        parts_of: list[list[int]] = []
-        for n, obj in enumerate(geometry.geometryObjects):
-            source = full_geometry.geometryObjects[n]
-            if full.names[source.parentJoint] in fingers:
-                shapes = [(pin.SE3.Identity(), _hull(self._finger_sweep(full, full_geometry, locked, n, fingers)))]
-            else:
-                shapes = [(obj.placement, shape) for shape in _shapes(obj)]
-            parts_of.append([self._add(_link_name(source.name), obj.parentJoint, placement, shape)
-                             for placement, shape in shapes])
-        moving = [n for n, source in enumerate(full_geometry.geometryObjects) if source.parentJoint != 0]
-        pairs: list[tuple[int, int]] = []
+        fingers = list(profile.gripper.joints) if profile.gripper else []
+        parts_of = [self._add_link(full, full_geometry, geometry, locked, n, fingers)
+                    for n in range(len(geometry.geometryObjects))]
+        moving = [n for n, obj in enumerate(full_geometry.geometryObjects) if obj.parentJoint != 0]
         floor = self._add("the floor", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0))
-        for n in moving:
-            pairs += [(part, floor) for part in parts_of[n]]
-        for box in boxes:
-            placement = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, math.radians(box.yaw)), np.array(box.position) / 1000.0)
-            index = self._add(box.name, 0, placement, coal.Box(*(np.array(box.size) / 1000.0)))
-            for n in moving:
-                pairs += [(part, index) for part in parts_of[n]]
+        obstacles = [floor] + [self._add_box(box) for box in boxes]
+        pairs = [(part, obstacle) for obstacle in obstacles for n in moving for part in parts_of[n]]
         hand = _hand_geometry(full, full_geometry, profile.flange_frame)
         for a in moving:
             for b in moving:
@@ -122,6 +96,19 @@ class CollisionModel:
         self._reach = np.array([(radius[a] + radius[b]) * ~(chains[a] & chains[b]) for a, b in pairs])
 
     # ---- building ---------------------------------------------------------------------------
+
+    def _add_link(self, full, full_geometry, geometry, locked, n: int, fingers) -> list[int]:
+        """The shapes of collision element n (a finger: the hull of its sweep); their indices."""
+        source, obj = full_geometry.geometryObjects[n], geometry.geometryObjects[n]
+        if full.names[source.parentJoint] in fingers:
+            shapes = [(pin.SE3.Identity(), _hull(self._finger_sweep(full, full_geometry, locked, n, fingers)))]
+        else:
+            shapes = [(obj.placement, shape) for shape in _shapes(obj)]
+        return [self._add(_link_name(source.name), obj.parentJoint, placement, shape) for placement, shape in shapes]
+
+    def _add_box(self, box) -> int:
+        placement = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, math.radians(box.yaw)), np.array(box.position) / 1000.0)
+        return self._add(box.name, 0, placement, coal.Box(*(np.array(box.size) / 1000.0)))
 
     def _add(self, name: str, joint: int, placement: pin.SE3, shape) -> int:
         self.names.append(name)
@@ -245,6 +232,17 @@ def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
         return [(0.0, path.start), (1.0, path.end)]
     last = len(samples) - 1
     return [(i / last, q) for i, q in enumerate(samples)]
+
+
+def _load(profile: RobotProfile):
+    """The URDF's model and collision geometry, with Pinocchio (coal shapes, meshes as BVH)."""
+    path = urdf_path(profile)
+    try:
+        with quiet(2):  # urdfdom and assimp print their own complaints on fd 2
+            full = pin.buildModelFromUrdf(path)
+            return full, pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=_package_dirs(path))
+    except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files and meshes
+        raise ModelError(f"{profile.source}: the collision geometry of {path} could not be read: {e}") from None
 
 
 def _reduced(full, geometry, locked, q):
