@@ -26,6 +26,7 @@ watch them). Everything here is in metres and radians; the messages in mm.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -171,6 +172,8 @@ class CollisionModel:
 
     def check_path(self, path) -> Collision | None:
         """The first configuration of a path (planner/paths.py) that comes too close, or None."""
+        if not self.pairs:  # a URDF without collision elements
+            return None
         knots = _knots(path)
         positions = np.array([s for s, _ in knots])
         joints = np.radians(np.array([q for _, q in knots]))
@@ -235,14 +238,20 @@ def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
 
 
 def _load(profile: RobotProfile):
-    """The URDF's model and collision geometry, with Pinocchio (coal shapes, meshes as BVH)."""
+    """The URDF's model and collision geometry, with Pinocchio (coal shapes, meshes as BVH); read
+    once per process and file version (a REPL, the tests and the fuzzer make many planners)."""
     path = urdf_path(profile)
     try:
-        with quiet(2):  # urdfdom and assimp print their own complaints on fd 2
-            full = pin.buildModelFromUrdf(path)
-            return full, pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=_package_dirs(path))
+        return _load_urdf(path, os.stat(path).st_mtime_ns)
     except Exception as e:  # Pinocchio raises plain ValueError/RuntimeError for bad files and meshes
         raise ModelError(f"{profile.source}: the collision geometry of {path} could not be read: {e}") from None
+
+
+@functools.lru_cache(maxsize=8)
+def _load_urdf(path: str, version: int):
+    with quiet(2):  # urdfdom and assimp print their own complaints on fd 2
+        full = pin.buildModelFromUrdf(path)
+        return full, pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=_package_dirs(path))
 
 
 def _reduced(full, geometry, locked, q):
@@ -303,26 +312,36 @@ def _shapes(obj) -> list:
     shape = obj.geometry
     if not isinstance(shape, coal.BVHModelBase):
         return [shape]
-    parts = _obj_parts(obj.meshPath) if obj.meshPath.lower().endswith(".obj") else []
-    if not parts:  # another format, or an OBJ that could not be split: Pinocchio's vertices, scaled already
-        return [_hull(np.asarray(shape.vertices()))]
-    return [_hull(points * obj.meshScale) for points in parts]
+    return list(_mesh_hulls(obj.meshPath, os.stat(obj.meshPath).st_mtime_ns, tuple(obj.meshScale), shape))
+
+
+@functools.lru_cache(maxsize=64)
+def _mesh_hulls(path: str, version: int, scale: tuple[float, float, float], shape) -> tuple:
+    """One hull per part of an OBJ file with several; else the hull of Pinocchio's (scaled) vertices."""
+    parts = _obj_parts(path) if path.lower().endswith(".obj") else []
+    if len(parts) < 2:
+        return (_hull(np.asarray(shape.vertices())),)
+    return tuple(_hull(points * np.array(scale)) for points in parts)
 
 
 def _obj_parts(path: str) -> list[np.ndarray]:
-    """The vertices of each part (o or g group) of an OBJ file: PyBullet collides a convex hull of each."""
-    vertices, parts, current = [], [], set()
+    """The vertices of each part (o or g group) of an OBJ file, as PyBullet collides a convex hull
+    of each; [] for a file of one part."""
     with open(path, encoding="utf-8", errors="replace") as f:
-        for line in f:
-            if line.startswith("v "):
-                vertices.append([float(v) for v in line.split()[1:4]])
-            elif line.startswith(("o ", "g ")) and current:
-                parts.append(current)
-                current = set()
-            elif line.startswith("f "):
-                for corner in line.split()[1:]:
-                    index = int(corner.split("/")[0])
-                    current.add(index - 1 if index > 0 else len(vertices) + index)
+        lines = f.read().splitlines()
+    if sum(line.startswith(("o ", "g ")) for line in lines) < 2:
+        return []
+    vertices, parts, current = [], [], set()
+    for line in lines:
+        if line.startswith("v "):
+            vertices.append([float(v) for v in line.split()[1:4]])
+        elif line.startswith(("o ", "g ")) and current:
+            parts.append(current)
+            current = set()
+        elif line.startswith("f "):
+            for corner in line.split()[1:]:
+                index = int(corner.split("/")[0])
+                current.add(index - 1 if index > 0 else len(vertices) + index)
     if current:
         parts.append(current)
     vertices = np.array(vertices)
