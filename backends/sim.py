@@ -1,12 +1,11 @@
 """The PyBullet simulation backend (the default): the profile's URDF on a floor, with gravity.
 
 PyBullet runs in DIRECT mode (headless; `--gui` opens its window), stepped on
-simulated time. The physics steps at PyBullet's own default rate (240 Hz),
-rounded to a whole number of control cycles (every 4th cycle of the Panda's
-1 ms: 250 Hz): each physics step drives every arm joint by position control
-to the controller's latest setpoint, with the setpoints' velocity over the
-step as feed-forward and the URDF's effort as the force limit, so the arm
-follows the setpoints interpolated in between; the gripper joints are driven
+simulated time. The physics steps at 100 Hz, a whole number of control
+cycles (every 10th cycle of the Panda's 1 ms): each physics step drives every
+arm joint by position control towards the controller's latest setpoint, with
+the setpoints' velocity over the step as feed-forward and the URDF's effort
+as the force limit, so the arm follows the setpoints interpolated in between; the gripper joints are driven
 together to the same opening (PyBullet ignores `<mimic>`). Feedback is read
 from the simulation, not echoed from the setpoints: after a physics step its
 joint positions, in the cycles between two steps those positions carried on
@@ -41,11 +40,11 @@ _DEGREES = 180.0 / math.pi
 # Friction of the fingers and of the boxes, so that a grasp holds.
 _GRIP_FRICTION = 1.5
 # The physics step aimed at, rounded to a whole number of control cycles (docs/simulator.md: the
-# arm tracks the kinematic reference within 0.014 degrees at this rate, at half the cost of 250 Hz).
-PHYSICS_PERIOD = 1.0 / 125.0  # s
+# arm tracks the kinematic reference within 0.005 degrees at this rate, at 40 % of the cost of 250 Hz).
+PHYSICS_PERIOD = 0.01  # s
 # The share of a joint's position error its motor corrects in one physics step. PyBullet's default
-# 0.1 suits 1 ms steps; at 8 ms it leaves the arm 0.003 degrees low under gravity at rest, 1 (the whole
-# error at once; the velocity feed-forward does the rest) 0.0003.
+# 0.1 suits 1 ms steps; at 10 ms it leaves the arm 0.002 degrees low under gravity at rest, 1 (the whole
+# error at once; the velocity feed-forward does the rest) 0.0002.
 _POSITION_GAIN = 1.0
 # Joint speeds below this (degree/s) are rest: the feedback between physics steps is not carried on.
 _STILL = 1e-3
