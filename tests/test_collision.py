@@ -174,3 +174,23 @@ def test_the_examples_paths_are_accepted(path, backend):
             meant = len(PREFLIGHT.findall("".join(line for line in f if line.startswith("# expect:"))))
     code, output = run_cli(path, backend)
     assert len(PREFLIGHT.findall(output)) == meant, output
+
+
+def test_on_the_serial_backend_a_move_into_the_floor_is_refused_before_any_servo_moves(tmp_path):
+    from mciscript.backends.dynamixel import servo_bus
+
+    servo_bus.register_bus("collision_arm", servo_bus.crane_x7_bus(clock=servo_bus.WallClock()))
+    try:
+        path = tmp_path / "p.mci"
+        path.write_text("servoON\ngetFeedbackPosJoint -> before\n"
+                        "try movePTPJointAbs [0, -90, 0, -90, 0, 0, 0]\nprint rc\nwait 0.3\n"
+                        "getFeedbackPosJoint -> after\nmoved = false\nfor i in range(len(before)) {\n"
+                        "    moved = moved or abs(after[i] - before[i]) > 0.5\n}\nprint moved\n")
+        out, err = io.StringIO(), io.StringIO()
+        code = main(["run", "--backend", "serial", "--robot", "crane_x7", "--port", "dxlsim://collision_arm", str(path)], out, err)
+    finally:
+        servo_bus.unregister_bus("collision_arm")
+    assert code == 0, err.getvalue()
+    refusal, moved = out.getvalue().splitlines()
+    assert re.fullmatch(r'VALUE_ERR "[\d.]+ % along the move: crane_x7_\w+ would come [\d.]+ mm from the floor, .*"', refusal), refusal
+    assert moved == "false"
