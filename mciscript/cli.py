@@ -440,7 +440,7 @@ def _open_session(options, stderr: TextIO):
     On simulated time the backend and the motion kernel are objects of this process; on the wall
     clock (a real arm, --realtime, --gui, the REPL) they run in the control loop's own process."""
     from mciscript.backends import REAL_ARMS, BackendError, open_backend
-    from mciscript.backends.scene import SceneError, read_scene
+    from mciscript.backends.scene import SceneError, read_scene, scene_boxes
     from mciscript.controller import Controller
     from mciscript.controller.clock import LoopClock, SimulatedClock
     from mciscript.planner.planner import Planner
@@ -455,11 +455,13 @@ def _open_session(options, stderr: TextIO):
                          "real servos (the shipped crane_x7 does; see docs/serial.md)")
     scene_path = getattr(options, "scene", None) or _scene_beside(getattr(options, "file", None), options.backend)
     try:
-        scene = read_scene(scene_path) if scene_path else ()
+        scene = read_scene(scene_path) if scene_path else ()  # the simulator adds the profile's own boxes
+        # The pre-flight keeps the arm clear of the fixed boxes, the profile's and the scene's (docs/controller.md).
+        fixed_boxes = tuple(box for box in (*scene_boxes(profile), *scene) if box.fixed)
     except SceneError as e:  # an input file of the user's, like the profile
         raise UsageError(f"mci: {e}") from None
     try:
-        planner = Planner(profile)  # loads the robot model: a broken one is found before anything starts
+        planner = Planner(profile, fixed_boxes)  # loads the robot model: a broken one is found before anything starts
     except BackendError as e:
         stderr.write(f"error: {e}\n")
         return EXIT_BACKEND

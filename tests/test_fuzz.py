@@ -120,12 +120,14 @@ def test_a_run_that_does_not_end_is_a_hang(tmp_path, monkeypatch):
     assert outcome.key is not None and outcome.key.startswith("hang in run: mciscript.cli.")
 
 
-def test_long_simulated_waits_are_slow_not_hangs(tmp_path):
+def test_long_simulated_waits_are_not_hangs(tmp_path):
+    """Ten simulated minutes of waiting: on the kinematic backend, with nobody watching the
+    cycles, simulated time jumps over them (docs/controller.md), so this is neither a hang nor slow."""
     import mciscript.planner.planner  # noqa: F401  (imported once per process; not part of the run timed here)
 
-    with F.Harness(str(tmp_path), timeout=0.3, slow_limit=30.0, time_limit=None) as h:
-        outcome = h.run("fuzz.mci", b"wait 300\nwait 300\n")  # about 0.4 s of wall time each
-    assert outcome.key is None and outcome.slow
+    with F.Harness(str(tmp_path), timeout=60.0, slow_limit=30.0, time_limit=None) as h:
+        outcome = h.run("fuzz.mci", b"wait 300\nwait 300\n")
+    assert outcome.key is None and not outcome.slow
 
 
 def test_a_python_warning_is_a_failure(harness, monkeypatch):
