@@ -10,8 +10,7 @@ with a 2 ms cycle:
   queues 16 linear moves of 30 mm back to back (the planner busy in the
   interpreter's process while the arm moves), also as a ratio to the cycle;
 - the CPU of holding still with the servo on, as a share of one core and per
-  cycle (the CPU of a 10 s `wait` with the servo on, less that of a run
-  without the wait, both measured in this run).
+  cycle: both of mci's processes, read from /proc over a `wait` with the servo on.
 
 Usage: python bench/control_loop.py [--hold SECONDS]
 """
@@ -20,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -51,7 +49,7 @@ def serve_bus(conn) -> None:
     times over when asked. It stands for hardware, so it runs before ordinary processes where
     the system allows it."""
     try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
     except OSError:
         pass
     bus = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
@@ -79,18 +77,15 @@ def serve_bus(conn) -> None:
                 return
 
 
-def run_mci(program: str, port: str, profile: str, folder: str) -> float:
-    """Run a program on the served bus; the CPU seconds it took (the control loop's included)."""
+def run_mci(program: str, port: str, profile: str, folder: str) -> None:
+    """Run a program on the served bus."""
     path = os.path.join(folder, "p.mci")
     with open(path, "w") as f:
         f.write(program)
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     result = subprocess.run([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot", profile,
                              "--port", port, path], capture_output=True, text=True)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if result.returncode != 0:
         raise SystemExit(f"mci run failed ({result.returncode}):\n{result.stderr}")
-    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def profile_with_cycle(folder: str, cycle: float) -> str:
@@ -121,12 +116,46 @@ def measure(conn, port: str, profile: str, cycle: float, hold: float, folder: st
     print(f"  16 linear moves of 30 mm, planned while the arm moves: {len(times)} goal writes")
     print(f"    interval between goal writes: median {median:.2f} ms ({median / cycle_ms:.2f}x the cycle), "
           f"p99 {p99:.2f} ms ({p99 / cycle_ms:.2f}x), max {worst:.2f} ms ({worst / cycle_ms:.2f}x)")
-    baseline = run_mci("servoON\n", port, profile, folder)
-    holding = run_mci(f"servoON\nwait {hold}\n", port, profile, folder)
-    share = max(0.0, holding - baseline) / hold
-    print(f"    holding still with the servo on: {share * 100:.1f} % of one core, "
-          f"{share * cycle_ms * 1000:.0f} us CPU per cycle "
-          f"(a {hold:g} s wait: {holding:.2f} s CPU; the same run without it: {baseline:.2f} s)")
+    share, per_cycle, interpreter = holding_still(conn, port, profile, hold, folder)
+    print(f"    holding still with the servo on: the control loop {share * 100:.1f} % of one core, "
+          f"{per_cycle * 1e6:.0f} us CPU per cycle ({per_cycle / cycle:.3f}x the cycle); "
+          f"the interpreter's process {interpreter * 100:.1f} %")
+
+
+def holding_still(conn, port: str, profile: str, hold: float, folder: str) -> tuple[float, float, float]:
+    """The CPU of both of mci's processes over `hold` seconds of a wait with the servo on, read
+    from /proc: (the loop's share of a core, its CPU per goal write, the interpreter's share)."""
+    path = os.path.join(folder, "hold.mci")
+    with open(path, "w") as f:
+        f.write(f"servoON\nwait {hold + 3}\n")
+    process = subprocess.Popen([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot", profile,
+                                "--port", port, path], stdout=subprocess.DEVNULL)
+    try:
+        time.sleep(2.0)  # started, servo on, waiting
+        loop = _children(process.pid)[0]
+        conn.send("times")
+        conn.recv()
+        before = time.monotonic(), _cpu_seconds(loop), _cpu_seconds(process.pid)
+        time.sleep(hold)
+        after = time.monotonic(), _cpu_seconds(loop), _cpu_seconds(process.pid)
+        conn.send("times")
+        writes = len(conn.recv())
+    finally:
+        process.wait()
+    wall = after[0] - before[0]
+    loop_cpu, interpreter_cpu = after[1] - before[1], after[2] - before[2]
+    return loop_cpu / wall, loop_cpu / max(1, writes), interpreter_cpu / wall
+
+
+def _children(pid: int) -> list[int]:
+    with open(f"/proc/{pid}/task/{pid}/children") as f:
+        return [int(p) for p in f.read().split()]
+
+
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
 
 
 def main() -> None:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import select
 import signal
 import time
 import traceback
@@ -44,6 +45,7 @@ from mciscript.mcitypes import RID_OK
 
 MAX_BACKLOG = 0.2  # s of physics a simulating backend makes up at once; beyond it the run is in slow motion
 SAMPLE_PUSH_PERIOD = 0.05  # s between pushes of observed cycles while the parent waits
+REALTIME_PRIORITY = 10  # SCHED_FIFO 1..99: above ordinary programs, below the kernel's own threads
 FAILED_POLL = 0.5  # s between looks at whether the parent is still there, once the backend failed
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -388,8 +390,15 @@ def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> Non
 
 
 def _raise_priority() -> None:
-    """Run before the interpreter's process when both want the CPU, where the system allows it
-    (a higher priority needs privileges; without them the loop runs at the normal one)."""
+    """Run before the interpreter's process and other programs when they want the CPU too, as far
+    as the system allows: a real-time priority (SCHED_FIFO, as robot controllers run their loops),
+    or else a higher nice level, or else the normal one (both need privileges). The loop sleeps
+    between cycles, and Linux keeps a share of each core for other processes all the same."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+        return
+    except (OSError, AttributeError):
+        pass
     try:
         os.setpriority(os.PRIO_PROCESS, 0, -10)
     except OSError:
@@ -423,6 +432,14 @@ class _Loop:
         self.closing = False
         kernel.on_motion_start = self._note_start
         self._started = False
+        # One poll object for the life of the loop: Connection.poll builds a selector every call,
+        # which costs more than the rest of a quiet cycle's waiting.
+        self._poll = select.poll()
+        self._poll.register(conn.fileno(), select.POLLIN)
+
+    def _readable(self, seconds: float) -> bool:
+        """A request (or the parent's end) is there to read, waiting up to `seconds` for it."""
+        return bool(self._poll.poll(max(0.0, seconds) * 1000.0))
 
     # ---- the loop --------------------------------------------------------------------------
 
@@ -453,7 +470,7 @@ class _Loop:
             time.sleep(seconds)
             return
         try:
-            if self.conn.poll(seconds):
+            if self._readable(seconds):
                 self._handle(*self.conn.recv())
             else:
                 self._answer_waiter()
@@ -468,7 +485,7 @@ class _Loop:
         if self.parent_gone:
             return
         try:
-            while self.conn.poll(0):
+            while self._readable(0.0):
                 self._handle(*self.conn.recv())
                 if time.monotonic() >= self.next_due or self.closing:
                     return
