@@ -195,3 +195,22 @@ def test_a_motion_goes_on_while_the_repl_sits_at_its_prompt(tmp_path):
         assert t.wait_exit(timeout=SAFETY_NET) == 0
     finally:
         t.close()
+
+
+def test_the_outputs_of_a_run_on_the_wall_clock_are_complete(tmp_path):
+    """--record, --snapshot and --movie of a --realtime run on the simulator, whose backend lives
+    in the control loop's process: the record has every tenth cycle up to the end, at rest."""
+    program = tmp_path / "p.mci"
+    program.write_text("servoON\nsetSpeedJoint 50\nmovePTPJointRel [20, 0, 0, 0, 0, 0, 0]\nsync\nprint \"done\"\n")
+    record, snapshot, movie = tmp_path / "r.csv", tmp_path / "s.png", tmp_path / "m.gif"
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["run", "--realtime", "--record", str(record), "--snapshot", str(snapshot), "--movie", str(movie),
+                 str(program)], out, err)
+    assert (code, out.getvalue()) == (0, "done\n"), err.getvalue()
+    rows = [line.split(",") for line in record.read_text().splitlines()[1:]]
+    times = [float(r[0]) for r in rows]
+    assert times == sorted(times) and len(times) > 10
+    steps = [b - a for a, b in zip(times, times[1:-1])]
+    assert max(steps) <= 0.0101  # every tenth cycle of 1 ms, none missing (the last row is the end)
+    assert abs(float(rows[-1][1]) - 20.0) < 1e-6 and rows[-1][-1] == "1"  # commanded J1 at 20, servo on, at rest
+    assert snapshot.read_bytes()[:4] == b"\x89PNG" and movie.read_bytes()[:3] == b"GIF"

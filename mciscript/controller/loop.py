@@ -295,8 +295,8 @@ class BackendStandIn:
     def __getattr__(self, name: str):
         if name.startswith("_"):
             raise AttributeError(name)
-        value = self._client._call("backend_attribute", name)
-        if value is not _CALLABLE:
+        is_method, value = self._client._call("backend_attribute", name)
+        if not is_method:
             return value
         return lambda *args, **kwargs: self._client._call("backend_call", name, args, kwargs)
 
@@ -345,7 +345,6 @@ class Sample:
             setattr(self, name, value)
 
 
-_CALLABLE = "<callable>"
 _PARENT_ENDS: set[Connection] = set()  # the parent's ends of the loops that run: none is left open in a kernel
 
 
@@ -568,9 +567,10 @@ class _Loop:
         value = getattr(self.kernel, name)
         return tuple(value) if isinstance(value, list) else value
 
-    def op_backend_attribute(self, name: str):
+    def op_backend_attribute(self, name: str) -> tuple[bool, object]:
+        """(True, None) for a method, to be called with backend_call; (False, value) otherwise."""
         value = getattr(self.kernel.backend, name)
-        return _CALLABLE if callable(value) else value
+        return (True, None) if callable(value) else (False, value)
 
     def op_backend_call(self, name: str, args, kwargs):
         return getattr(self.kernel.backend, name)(*args, **kwargs)
