@@ -69,13 +69,16 @@ class GripperSpec:
 @dataclass(frozen=True)
 class StructFlagBit:
     """One bit of structFlag (CONTROLLER.md §4): set when joint J(joint+1) is below `below`
-    degrees, or, with wrist_frame, when that frame's origin is behind J1's axis (shoulder)."""
+    degrees, or, with wrist_frame, when that frame's origin is behind J1's axis (shoulder),
+    or, with branch, when the closed-form IK's branch ("shoulder", "elbow", "wrist") is
+    the other one than in the start configuration."""
 
     bit: int
     name: str
     joint: int = 0  # 0-based
     below: float = 0.0
     wrist_frame: str = ""
+    branch: str = ""
 
 
 @dataclass(frozen=True)
@@ -150,6 +153,7 @@ class RobotProfile:
     planner: PlannerSettings = PlannerSettings(1e-3, 2.0, 100.0)
     scene_boxes: tuple[dict, ...] = ()  # [[scene.boxes]] for the simulator (checked there)
     serial: SerialSettings | None = None
+    ik_solver: str = ""  # "" (numerical IK) or a closed-form solver of mciscript/planner/analytic_ik.py
 
     @property
     def axis_count(self) -> int:
@@ -385,6 +389,7 @@ def parse_profile(data: dict[str, Any], label: str) -> RobotProfile:
     """Check the contents of a profile (already parsed TOML) and build the RobotProfile."""
     top = _Table(data, label, "the top level")
     joints = _read_joints(top)
+    ik_solver = _read_ik(top)
     profile = RobotProfile(
         name=top.text("name"),
         manufacturer=top.text("manufacturer"),
@@ -399,7 +404,8 @@ def parse_profile(data: dict[str, Any], label: str) -> RobotProfile:
         queue_capacity=top.whole("queue_capacity", 1, 100_000, DEFAULT_QUEUE_CAPACITY),
         control_cycle=_read_control_cycle(top),
         source=label,
-        struct_flag_bits=_read_struct_flag(top, joints),
+        struct_flag_bits=_read_struct_flag(top, joints, ik_solver),
+        ik_solver=ik_solver,
         planner=_read_planner(top.table("planner", {})),
         scene_boxes=_read_scene(top.table("scene", {})),
         serial=_read_serial(top.table("serial"), len(joints)) if top.has("serial") else None,
@@ -408,7 +414,22 @@ def parse_profile(data: dict[str, Any], label: str) -> RobotProfile:
     return profile
 
 
-def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...]) -> tuple[StructFlagBit, ...]:
+IK_SOLVERS = ("srs", "panda")  # the closed-form solvers (mciscript/planner/analytic_ik.py)
+IK_BRANCHES = ("shoulder", "elbow", "wrist")
+
+
+def _read_ik(top: _Table) -> str:
+    if not top.has("ik"):
+        return ""
+    t = top.table("ik")
+    solver = t.text("solver")
+    if solver not in IK_SOLVERS:
+        t.fail("solver", f"must be one of {', '.join(repr(s) for s in IK_SOLVERS)}, got {_toml_repr(solver)}")
+    t.finish()
+    return solver
+
+
+def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...], ik_solver: str) -> tuple[StructFlagBit, ...]:
     entries = top.get("struct_flag", [])
     if not isinstance(entries, list):
         top.fail("struct_flag", "must be a list of [[struct_flag]] tables")
@@ -419,6 +440,13 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...]) -> tuple[Struc
         name = t.text("name")
         if t.has("wrist_frame"):
             bits.append(StructFlagBit(bit, name, wrist_frame=t.text("wrist_frame")))
+        elif t.has("branch"):
+            branch = t.text("branch")
+            if branch not in IK_BRANCHES:
+                t.fail("branch", f"must be one of {', '.join(repr(b) for b in IK_BRANCHES)}, got {_toml_repr(branch)}")
+            if not ik_solver:
+                t.fail("branch", "needs a closed-form IK solver ([ik] solver), whose branches it names")
+            bits.append(StructFlagBit(bit, name, branch=branch))
         else:
             joint = t.whole("joint", 1, len(joints)) - 1
             bits.append(StructFlagBit(bit, name, joint=joint, below=t.number("below")))

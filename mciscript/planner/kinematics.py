@@ -27,6 +27,7 @@ from eigenpy import LLT  # Pinocchio's own linear algebra: 4x faster than numpy'
 from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.numtext import format_number
+from mciscript.planner.analytic_ik import BRANCHES, ClosedFormIk, LayoutError
 from mciscript.profile import RobotProfile, StructFlagBit
 from mciscript.quiet import quiet
 
@@ -63,7 +64,21 @@ class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
 
 
+_SE3_CACHE: dict[HgMatrix, pin.SE3] = {}
+
+
 def to_se3(m: HgMatrix) -> pin.SE3:
+    """The SE3 of a matrix (the offsets recur on every call: the last few are kept)."""
+    found = _SE3_CACHE.get(m)
+    if found is None:
+        found = _make_se3(m)
+        if len(_SE3_CACHE) >= 16:
+            _SE3_CACHE.pop(next(iter(_SE3_CACHE)))
+        _SE3_CACHE[m] = found
+    return found.copy()
+
+
+def _make_se3(m: HgMatrix) -> pin.SE3:
     rows = m.rows
     rotation = np.array([r[:3] for r in rows])
     translation = np.array([r[3] for r in rows]) / 1000.0
@@ -129,6 +144,18 @@ class ArmKinematics:
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
         self._shoulder, self._reach = self._reach_sphere()
+        self.closed_form = self._closed_form()
+        self._start_signs = self.closed_form.signs(np.radians(profile.start)) if self.closed_form else None
+        self._branch_bits = tuple((1 << b.bit, BRANCHES.index(b.branch)) for b in self.struct_bits if b.branch)
+        self._only_branch_bits = len(self._branch_bits) == len(self.struct_bits)
+
+    def _closed_form(self) -> ClosedFormIk | None:
+        if not self.profile.ik_solver:
+            return None
+        try:
+            return ClosedFormIk(self.model, self.profile.ik_solver, self.redundant, self.flange)
+        except LayoutError as e:
+            raise ModelError(f"{self.profile.source}: [ik] solver: {e}") from None
 
     def _reach_sphere(self) -> tuple[np.ndarray, float]:
         """The first joint's origin (it does not move) and the longest the chain from there to
@@ -168,9 +195,19 @@ class ArmKinematics:
         return CarPosWithElbow(self.control_point(joints_deg, base, tool), elbow, self.struct_flag(joints_deg))
 
     def struct_flag(self, joints_deg) -> int:
+        signs = self.closed_form.signs(np.radians(joints_deg)) if self._branch_bits else None
+        return self._flag(signs, joints_deg)
+
+    def _flag(self, signs, joints_deg) -> int:
+        """The structFlag of a configuration whose closed-form branch signs are known."""
         flag = 0
+        for mask, branch in self._branch_bits:
+            if signs[branch] != self._start_signs[branch]:
+                flag |= mask
+        if self._only_branch_bits:
+            return flag
         for bit in self.struct_bits:
-            if self._bit_is_set(bit, joints_deg):
+            if not bit.branch and self._bit_is_set(bit, joints_deg):
                 flag |= 1 << bit.bit
         return flag
 
@@ -234,6 +271,12 @@ class ArmKinematics:
             start[self.index[self.redundant]] = held
         # structFlag 0: the branch of the start; a Cartesian move never flips a branch unless asked.
         wanted = (target.structFlag or self.struct_flag(start_deg)) if self.struct_bits else None
+        if self.closed_form is not None:
+            found = self._solve_closed_form(flange_target, held, start, wanted)
+            if found is not None:
+                return IkResult(self._joints(found), 0.0, 0.0)
+            # No solution: the numerical search below says how near it gets (and catches a root
+            # the closed form lost to rounding at the edge of the reach).
         best = (math.inf, math.inf)
         reason = ""
         for seed, budget in self._seed_order(start, flange_target, held, wanted):
@@ -246,6 +289,38 @@ class ArmKinematics:
                 continue
             return IkResult(self._joints(q), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _wanted_signs(self, wanted: int | None) -> list:
+        """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
+        signs: list = [None, None, None]
+        if wanted is not None and self._only_branch_bits:
+            for mask, branch in self._branch_bits:
+                signs[branch] = -self._start_signs[branch] if wanted & mask else self._start_signs[branch]
+        return signs
+
+    def _solve_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: int | None):
+        """The closed-form solution on the wanted branch within the joint limits (nearest the
+        start if the profile's bits leave several), polished if the model needs it; else None."""
+        best, best_distance = None, math.inf
+        for q, signs in self.closed_form.solve(target, held, self._wanted_signs(wanted)):
+            q = _into_limits(q, self.lower, self.upper)
+            if q is None:
+                continue
+            if wanted is not None and self._flag(signs, np.degrees(q)) != wanted:
+                continue
+            distance = float(np.abs(q - start[self.index]).max())
+            if distance < best_distance:
+                best, best_distance = q, distance
+        if best is None:
+            return None
+        q = np.zeros(self.model.nq)
+        q[self.index] = best
+        pin.framesForwardKinematics(self.model, self.data, q)
+        err = pin.log6(self.data.oMf[self.flange].actInv(target)).vector
+        if float(err[:3] @ err[:3]) < POSITION_TOLERANCE**2 and float(err[3:] @ err[3:]) < ROTATION_TOLERANCE**2:
+            return q
+        polished, _, _ = self._solve_from(q, target, held, START_ITERATIONS)
+        return polished
 
     def track(self, target: CarPosWithElbow, previous_deg, base: HgMatrix, tool: HgMatrix) -> tuple[float, ...] | None:
         """The joints for a pose a small step from the previous one, solved from there only
@@ -359,6 +434,22 @@ class ArmKinematics:
                     break
                 pin.framesForwardKinematics(model, data, q)
         return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+
+
+def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    """The angles (radians, from the closed form in -pi..pi) moved by whole turns into the
+    joint limits; None when a joint cannot be."""
+    q = q.copy()
+    for i, (lo, hi) in enumerate(zip(lower, upper)):
+        v = q[i]
+        if v < lo - 1e-9:
+            v += 2 * math.pi
+        elif v > hi + 1e-9:
+            v -= 2 * math.pi
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            return None
+        q[i] = min(max(v, lo), hi)
+    return q
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,294 @@
+"""Closed-form IK for two 7-joint layouts, with one of the joints held: every solution, labelled by branch.
+
+A profile picks a solver with `[ik] solver` (docs/profiles.md):
+
+- "srs": spherical shoulder (J1..J3 axes meet in one point), elbow J4, spherical
+  wrist (J5..J7 meet in one point), J3 held (the CRANE-X7). The wrist centre
+  follows from the flange pose, J4 from the shoulder-wrist distance, J1 and J2
+  from the wrist's direction, J5..J7 from the orientation.
+- "panda": Franka's layout (J1, J2 meet in the shoulder point, J3's axis through
+  it; J5, J6 meet in the wrist point; J7 offset from J6), J7 held. With J7 known
+  the wrist point follows from the flange pose, J4 from the shoulder-wrist
+  distance, J5 and J6 from where the shoulder lies seen from the wrist, J1..J3
+  from the orientation left. This is the geometric construction of He and Liu
+  (2021, "Analytical inverse kinematics for Franka Emika Panda"), here written
+  with Paden-Kahan subproblems on the URDF's own joint placements.
+
+Each step has up to two roots: angle = phase ± acos(...). The sign of the root
+is the branch ("shoulder", "elbow", "wrist"); where the two roots meet the arm
+is singular. A solver gives every solution with its three signs, and the signs
+of any configuration (for the feedback's structFlag), computed the same way.
+The model must have the layout (checked at load); lengths and axes are read
+from the URDF, nothing is hard-coded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+BRANCHES = ("shoulder", "elbow", "wrist")
+SOLVERS = ("srs", "panda")
+_TOLERANCE = 1e-9  # m, rad: how far from the layout a placement may be
+
+
+class LayoutError(ValueError):
+    """The model does not have the layout the solver needs; the message says what is off."""
+
+
+_EYE = np.eye(3)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a × b of 3-vectors (np.cross costs 30 times more on one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+class _Axis:
+    """A unit axis with its Rodrigues terms precomputed: rot(q) = I + sin q K + (1 - cos q) K²."""
+
+    __slots__ = ("a", "K", "K2", "z")
+
+    def __init__(self, a: np.ndarray):
+        self.a = a / np.linalg.norm(a)
+        self.K = _skew(self.a)
+        self.K2 = self.K @ self.K
+        self.z = 1.0 if self.a[2] > 1.0 - 1e-15 else -1.0 if self.a[2] < -1.0 + 1e-15 else 0.0
+
+    def rot(self, q: float) -> np.ndarray:
+        if self.z:  # about ±z, the common case: one array, no sums
+            c, s = math.cos(q), self.z * math.sin(q)
+            return np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+        return _EYE + math.sin(q) * self.K + (1.0 - math.cos(q)) * self.K2
+
+
+def _cos_sin_roots(A: float, B: float, C: float) -> list[tuple[float, int]]:
+    """Angles x with A cos x + B sin x = C, each with its branch sign (+1, -1)."""
+    r = math.hypot(A, B)
+    if r < 1e-12:
+        return []
+    c = C / r
+    if c > 1.0 + 1e-9 or c < -1.0 - 1e-9:
+        return []
+    phase = math.atan2(B, A)
+    half = math.acos(max(-1.0, min(1.0, c)))
+    return [(phase + half, 1), (phase - half, -1)]
+
+
+def _branch_sign(A: float, B: float, x: float) -> int:
+    """Which root of A cos x + B sin x = C the angle x is (the sign _cos_sin_roots gives it)."""
+    return 1 if math.sin(x - math.atan2(B, A)) >= 0.0 else -1
+
+
+def _angle_about(axis: _Axis, p: np.ndarray, q: np.ndarray) -> float:
+    """The angle t with rot(axis, t) p ≈ q (both projected on the plane normal to the axis)."""
+    a = axis.a
+    pp = p - a * (a @ p)
+    qp = q - a * (a @ q)
+    return math.atan2(float(a @ _cross(pp, qp)), float(pp @ qp))
+
+
+def _coefficients(first: _Axis, between: np.ndarray, second: _Axis, k: np.ndarray):
+    """A, B, D with first.a · (between · rot(second, y) · k) = A cos y + B sin y + D."""
+    a = between.T @ first.a
+    b = second.a
+    ak, ab, bk = float(a @ k), float(a @ b), float(b @ k)
+    return ak - ab * bk, float(a @ _cross(b, k)), ab * bk
+
+
+def _two_axis(first: _Axis, between: np.ndarray, second: _Axis, k: np.ndarray, m: np.ndarray):
+    """Angles (x, y, sign) with rot(first, x) · between · rot(second, y) · k = m (Paden-Kahan 2)."""
+    A, B, D = _coefficients(first, between, second, k)
+    found = []
+    for y, sign in _cos_sin_roots(A, B, float(first.a @ m) - D):
+        p = between @ (second.rot(y) @ k)
+        found.append((_angle_about(first, p, m), y, sign))
+    return found
+
+
+class ClosedFormIk:
+    """The solver for one model; angles in radians, in the chain's joint order J1..J7."""
+
+    def __init__(self, model: pin.Model, layout: str, held: int, flange: int):
+        if layout not in SOLVERS:
+            raise LayoutError(f"unknown solver '{layout}' (known: {', '.join(SOLVERS)})")
+        if model.nq != 7:
+            raise LayoutError(f"the '{layout}' solver needs 7 arm joints, the model has {model.nq}")
+        wanted_held = 2 if layout == "srs" else 6
+        if held != wanted_held:
+            raise LayoutError(f"the '{layout}' solver holds J{wanted_held + 1}: redundant_joint must be {wanted_held}")
+        for i in range(1, 8):
+            if model.parents[i] != i - 1 or model.joints[i].idx_q != i - 1:
+                raise LayoutError("the arm joints must form one chain J1..J7 in the profile's order")
+        if model.frames[flange].parentJoint != 7:
+            raise LayoutError("the flange must be a frame on J7's link")
+        self.layout = layout
+        self.P = [model.jointPlacements[i] for i in range(1, 8)]
+        self.R = [p.rotation.copy() for p in self.P]
+        self.t = [p.translation.copy() for p in self.P]
+        self.axes = [_Axis(a) for a in _joint_axes(model)]
+        self.flange_inverse = model.frames[flange].placement.inverse()
+        self._check_layout()
+        # The shoulder point (fixed in the base frame) and constant vectors of the construction.
+        self.shoulder = self.t[0] + self.R[0] @ self.t[1]
+        self.s3 = -self.R[2].T @ self.t[2]  # the shoulder in J3's frame (on J3's axis: q3 does not move it)
+        self.g = self.s3 - self.t[3]  # J4's origin to the shoulder, J3's frame
+        self.forearm = self.t[4] + self.R[4] @ self.t[5]  # J4's origin to the wrist point, J4's frame
+        self._k3, self._e3 = self.R[2] @ self.axes[2].a, _normal(self.axes[2].a)
+        self._k7, self._e7 = self.R[6] @ self.axes[6].a, _normal(self.axes[6].a)
+        self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
+                             float(self.g @ self.g) + float(self.forearm @ self.forearm))
+
+    def _check_layout(self) -> None:
+        t, R, ax = self.t, self.R, self.axes
+
+        def along(v, axis: _Axis, what: str):
+            if np.linalg.norm(_cross(v, axis.a)) > _TOLERANCE:
+                raise LayoutError(f"the '{self.layout}' solver needs {what}")
+
+        along(t[1], ax[0], "J2 on J1's axis")
+        along(R[2].T @ t[2], ax[2], "J3's axis through J2's origin (the shoulder point)")
+        if self.layout == "panda":
+            if np.linalg.norm(t[5]) > _TOLERANCE:
+                raise LayoutError("the 'panda' solver needs J5 and J6 to meet in one point")
+            return
+        along(t[3], ax[2], "J4 on J3's axis")
+        along(t[5], ax[4], "J6 on J5's axis")
+        along(R[6].T @ t[6], ax[6], "J7's axis through J6's origin (the wrist point)")
+
+    # ---- the steps -----------------------------------------------------------------------------
+
+    def _elbow(self, wrist_from_shoulder: float) -> list[tuple[float, int]]:
+        """J4 from the shoulder-wrist distance d: |R4 rot(q4) f - g|² = d², i.e.
+        u · rot(q4) f = (|g|² + |f|² - d²) / 2 with u = R4ᵀ g (J3's frame)."""
+        A, B, D, lengths = self._elbow_terms
+        return _cos_sin_roots(A, B, (lengths - wrist_from_shoulder**2) / 2.0 - D)
+
+    def _elbow_sign(self, q4: float) -> int:
+        A, B, _, _ = self._elbow_terms
+        return _branch_sign(A, B, q4)
+
+    def solve(self, flange: pin.SE3, held_angle: float, wanted=(None, None, None)) -> list[tuple[np.ndarray, tuple[int, int, int]]]:
+        """Every solution (joint angles, (shoulder, elbow, wrist) signs) for the flange pose with
+        the held joint at held_angle, or only those whose signs are `wanted` (None: any);
+        angles in (-pi, pi], not yet checked against limits."""
+        end = flange * self.flange_inverse  # J7's frame
+        if self.layout == "srs":
+            return self._solve_srs(end, held_angle, wanted)
+        return self._solve_panda(end, held_angle, wanted)
+
+    def _solve_srs(self, end: pin.SE3, q3: float, wanted):
+        R, t, ax = self.R, self.t, self.axes
+        wrist = end.translation - end.rotation @ (R[6].T @ t[6])
+        d = wrist - self.shoulder
+        solutions = []
+        for q4, elbow in _keep(self._elbow(float(np.linalg.norm(d))), wanted[1]):
+            r4 = ax[3].rot(q4)
+            v2 = t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ r4 @ self.forearm)
+            for q1, q2, shoulder in _keep(_two_axis(ax[0], R[1], ax[1], v2, R[0].T @ d), wanted[0], 2):
+                r_4 = R[0] @ ax[0].rot(q1) @ R[1] @ ax[1].rot(q2) @ R[2] @ ax[2].rot(q3) @ R[3] @ r4
+                Q = (r_4 @ R[4]).T @ end.rotation
+                for q5, q6, wrist_sign in _keep(_two_axis(ax[4], R[5], ax[5], self._k7, Q @ ax[6].a), wanted[2], 2):
+                    rest = (ax[4].rot(q5) @ R[5] @ ax[5].rot(q6) @ R[6]).T @ Q
+                    q7 = _angle_about(ax[6], self._e7, rest @ self._e7)
+                    solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
+        return solutions
+
+    def _solve_panda(self, end: pin.SE3, q7: float, wanted):
+        R, t, ax = self.R, self.t, self.axes
+        r6 = end.rotation @ ax[6].rot(q7).T @ R[6].T
+        wrist = end.translation - r6 @ t[6]
+        s6 = r6.T @ (self.shoulder - wrist)  # the shoulder seen from J6's frame
+        solutions = []
+        for q4, elbow in _keep(self._elbow(float(np.linalg.norm(s6))), wanted[1]):
+            r4 = R[3] @ ax[3].rot(q4)
+            m = R[4].T @ (r4.T @ self.g - t[4])
+            for q5, q6, wrist_sign in _keep(_two_axis(ax[4], R[5], ax[5], s6, m), wanted[2], 2):
+                M = R[0].T @ r6 @ (r4 @ R[4] @ ax[4].rot(q5) @ R[5] @ ax[5].rot(q6)).T
+                for q1, q2, shoulder in _keep(_two_axis(ax[0], R[1], ax[1], self._k3, M @ ax[2].a), wanted[0], 2):
+                    rest = (ax[0].rot(q1) @ R[1] @ ax[1].rot(q2) @ R[2]).T @ M
+                    q3 = _angle_about(ax[2], self._e3, rest @ self._e3)
+                    solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
+        return solutions
+
+    def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
+        """The shoulder-to-wrist vector in J2's frame (srs)."""
+        R, t, ax = self.R, self.t, self.axes
+        return t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ ax[3].rot(q4) @ self.forearm)
+
+    def _rot_to(self, n: int, q) -> np.ndarray:
+        """The rotation of J(n)'s frame in the base frame for the first n joint angles."""
+        r = _EYE
+        for i in range(n):
+            r = r @ self.R[i] @ self.axes[i].rot(q[i])
+        return r
+
+    # ---- the branch of a configuration ------------------------------------------------------------
+
+    def signs(self, q) -> tuple[int, int, int]:
+        """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions."""
+        R, t, ax = self.R, self.t, self.axes
+        elbow = self._elbow_sign(q[3])
+        if self.layout == "srs":
+            A, B, _ = _coefficients(ax[0], R[1], ax[1], self._shoulder_to_wrist(q[2], q[3]))
+            shoulder = _branch_sign(A, B, q[1])
+            A, B, _ = _coefficients(ax[4], R[5], ax[5], R[6] @ ax[6].a)
+            return shoulder, elbow, _branch_sign(A, B, q[5])
+        A, B, _ = _coefficients(ax[0], R[1], ax[1], R[2] @ ax[2].a)
+        shoulder = _branch_sign(A, B, q[1])
+        r6 = self._rot_to(6, q)
+        wrist = self._position_of(6, q)
+        s6 = r6.T @ (self.shoulder - wrist)
+        A, B, _ = _coefficients(ax[4], R[5], ax[5], s6)
+        return shoulder, elbow, _branch_sign(A, B, q[5])
+
+    def _position_of(self, n: int, q) -> np.ndarray:
+        """The origin of J(n)'s frame in the base frame."""
+        r, p = _EYE, np.zeros(3)
+        for i in range(n):
+            p = p + r @ self.t[i]
+            r = r @ self.R[i] @ self.axes[i].rot(q[i])
+        return p
+
+
+def _keep(roots, sign, at: int = 1):
+    """The roots whose branch sign (element `at`) is `sign`; all for None."""
+    return roots if sign is None else [r for r in roots if r[at] == sign]
+
+
+def _dot_coefficients(u: np.ndarray, axis: _Axis, f: np.ndarray):
+    """A, B, D with u · rot(axis, x) f = A cos x + B sin x + D."""
+    a = axis.a
+    ua, af = float(u @ a), float(a @ f)
+    return float(u @ f) - ua * af, float(u @ _cross(a, f)), ua * af
+
+
+def _normal(a: np.ndarray) -> np.ndarray:
+    """A unit vector normal to a."""
+    e = _cross(a, [1.0, 0.0, 0.0])
+    if np.linalg.norm(e) < 0.5:
+        e = _cross(a, [0.0, 1.0, 0.0])
+    return e / np.linalg.norm(e)
+
+
+def _joint_axes(model: pin.Model) -> list[np.ndarray]:
+    """Each arm joint's axis in its own frame, read from the model's motion (any revolute type)."""
+    data = model.createData()
+    axes = []
+    for i in range(1, 8):
+        q = np.zeros(model.nq)
+        pin.forwardKinematics(model, data, q)
+        before = data.oMi[i].rotation.copy()
+        q[i - 1] = 0.5
+        pin.forwardKinematics(model, data, q)
+        w = pin.log3(before.T @ data.oMi[i].rotation)
+        if abs(np.linalg.norm(w) - 0.5) > 1e-9:
+            raise LayoutError(f"J{i} is not a revolute joint")
+        axes.append(w / 0.5)
+    return axes
