@@ -5,7 +5,12 @@ from the profile's start configuration: "elbow given" passes the redundant
 joint's angle and the configuration's structFlag; "free" keeps the redundant
 joint at its start value (the configurations are drawn with it there) and
 structFlag 0, i.e. the start's branch (the configurations are drawn on it).
-Usage: python bench/ik.py [TARGETS]
+Every time is printed as a ratio to one Pinocchio forward kinematics + frame
+Jacobian, measured in the same run, interleaved with the solves (the machine is
+shared: the ratio of medians taken side by side is what counts). Then the round
+trip through the controller (tests/round_trip.py): the share of random
+configurations a taught pose brings the arm back to, within 0.1 degree.
+Usage: python bench/ik.py [TARGETS [ROUND_TRIPS]]
 """
 
 from __future__ import annotations
@@ -15,7 +20,11 @@ import statistics
 import sys
 import time
 
+import os
+
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # for tests.round_trip
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.planner.kinematics import ArmKinematics
@@ -41,12 +50,12 @@ def targets(kin, profile, count: int, free: bool, rng):
     return found
 
 
-def iteration_baseline(kin, profile) -> float:
-    """One Pinocchio forward kinematics + frame Jacobian, the work of one IK iteration's model calls."""
+def iteration_baseline(kin, profile, n: int = 20) -> float:
+    """One Pinocchio forward kinematics + frame Jacobian (the model calls of one IK iteration),
+    the mean of n in a row."""
     import pinocchio as pin
 
     q = kin._q(profile.start)
-    n = 2000
     t0 = time.perf_counter()
     for _ in range(n):
         pin.framesForwardKinematics(kin.model, kin.data, q)
@@ -57,16 +66,16 @@ def iteration_baseline(kin, profile) -> float:
 def run(name: str, count: int, free: bool) -> None:
     profile = load_profile(name)
     kin = ArmKinematics(profile)
-    baseline = iteration_baseline(kin, profile)
     tool = profile.defaults.control_point_offset
     base = HgMatrix.identity()
     rng = np.random.default_rng(12)
     poses = targets(kin, profile, count, free, rng)
-    times, position_errors, rotation_errors, solved = [], [], [], 0
+    times, baselines, position_errors, rotation_errors, solved = [], [], [], [], 0
     for pose in poses:
         t0 = time.perf_counter()
         result = kin.solve(pose, profile.start, base, tool)
         times.append(time.perf_counter() - t0)
+        baselines.append(iteration_baseline(kin, profile))
         if result.joints is None:
             continue
         solved += 1
@@ -79,17 +88,29 @@ def run(name: str, count: int, free: bool) -> None:
     p99 = times[min(len(times) - 1, int(0.99 * len(times)))]
     mode = "free" if free else "elbow given"
     median = statistics.median(times)
-    print(f"  {name:6} {mode:11}  success {100 * solved / count:6.2f} %   time median {median * 1e3:6.3f} ms"
-          f" ({median / baseline:5.0f}x one FK+Jacobian)  p99 {p99 * 1e3:6.2f} ms"
+    baseline = statistics.median(baselines)
+    print(f"  {name:8} {mode:11}  success {100 * solved / count:6.2f} %   time median {median / baseline:6.0f}x"
+          f"  p99 {p99 / baseline:6.0f}x one FK+Jacobian ({baseline * 1e6:.2f} us)"
           f"   error max {max(position_errors):.5f} mm {max(rotation_errors):.5f} deg")
 
 
+PROFILES = ("panda", "crane_x7", "xarm6")
+
+
 def main() -> None:
+    from tests.round_trip import round_trip
+
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
-    print(f"IK on {count} random reachable targets per case (targets: >= 99.9 % elbow given, >= 99.5 % free, median <= 0.5 ms)")
-    for name in ("panda", "xarm6"):
+    trips = int(sys.argv[2]) if len(sys.argv) > 2 else 200
+    print(f"IK on {count} random reachable targets per case (targets: success 100 %, median <= 50x, p99 <= 500x)")
+    for name in PROFILES:
         for free in (False, True):
             run(name, count, free)
+    print(f"Round trip (joints -> getFeedbackPosCartesian -> start -> movePTPCartesianAbs), {trips} configurations "
+          f"(target: >= 99.5 % within 0.1 degree)")
+    for name in PROFILES:
+        tried, same, _ = round_trip(name, trips)
+        print(f"  {name:8} {100 * same / tried:6.2f} % back on the same joints")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,11 @@
 Each move type is queued many times from the Panda's ready pose on the
 kinematic backend (the queue emptied between calls); the baseline is one
 7-DoF Ruckig `calculate` for the same joint move, measured in this run.
-Also: simulated seconds per wall second for a 20-motion program on the
-kinematic backend. Usage: python bench/planning.py [REPEATS]
+A linear move is also given against one Pinocchio FK + frame Jacobian of the
+Panda (the issue's unit for Cartesian work), planned only and planned and run
+on the kinematic backend. Also: simulated seconds per wall second for a
+20-motion program on the kinematic backend. Every figure is a ratio to a
+baseline measured in this run. Usage: python bench/planning.py [REPEATS]
 """
 
 from __future__ import annotations
@@ -29,6 +32,34 @@ READY = (0.0, -45.0, 0.0, -135.0, 0.0, 90.0, 45.0)
 JOINT_TARGET = (30.0, -30.0, 10.0, -120.0, 10.0, 100.0, 60.0)
 POSE = CarPosWithElbow(HgMatrix.from_xyz_rpy(450, 100, 350, 180, 0, 0), FREE, 0)
 DELTA = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 100, -100, 0, 0, 0), FREE, 0)
+LINE_100 = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 100, 0, 0, 0, 0), FREE, 0)  # 100 mm sideways
+
+
+def fk_jacobian_baseline(controller: Controller, repeats: int) -> float:
+    """One Pinocchio forward kinematics + frame Jacobian of the arm."""
+    import pinocchio as pin
+
+    kin = controller.planner.kinematics
+    q = kin._q(READY)
+    return median_time(repeats, lambda: (pin.framesForwardKinematics(kin.model, kin.data, q),
+                                         pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL)))
+
+
+def linear_run_time(repeats: int) -> float:
+    """A 100 mm moveLinearCartesianRel from the ready pose, queued and run to its end
+    (the median; a PTP move back to the ready pose between, not timed)."""
+    controller = Controller(load_profile("panda"))
+    clock = SimulatedClock(controller)
+    controller.servoON()
+    times = []
+    for _ in range(repeats + 1):
+        t0 = time.perf_counter()
+        assert controller.moveLinearCartesianRel(LINE_100).id == 0
+        clock.drain()
+        times.append(time.perf_counter() - t0)
+        controller.movePTPJointAbs(READY)
+        clock.drain()
+    return sorted(times[1:])[repeats // 2]  # the first loads the model and seed tables
 
 
 def ruckig_baseline(repeats: int) -> float:
@@ -84,7 +115,8 @@ def main() -> None:
     controller = Controller(load_profile("panda"))
     controller.servoON()
     baseline = ruckig_baseline(repeats * 10)
-    print(f"bare Ruckig calculate, 7 DoF: {baseline * 1e6:.2f} us (median of {repeats * 10})")
+    fk = fk_jacobian_baseline(controller, repeats * 10)
+    print(f"baselines: a bare Ruckig calculate, 7 DoF, {baseline * 1e6:.2f} us; one FK + frame Jacobian {fk * 1e6:.2f} us")
     cases = [
         ("movePTPJointAbs", JOINT_TARGET),
         ("movePTPCartesianAbs", POSE),
@@ -92,7 +124,11 @@ def main() -> None:
     ]
     for command, argument in cases:
         t = plan_time(controller, command, argument, repeats)
-        print(f"  {command:24} {t * 1e3:8.3f} ms per queued motion   {t / baseline:8.0f}x Ruckig")
+        print(f"  {command:24} per queued motion {t / baseline:8.0f}x Ruckig  {t / fk:8.0f}x FK+Jacobian")
+    t = plan_time(controller, "moveLinearCartesianRel", LINE_100, repeats)
+    print(f"  100 mm linear move, planned        {t / fk:8.0f}x FK+Jacobian")
+    t = linear_run_time(max(3, repeats // 20))
+    print(f"  100 mm linear move, planned and run {t / fk:8.0f}x FK+Jacobian")
     simulated, wall = simulated_rate()
     print(f"20-motion program on the kinematic backend: {simulated:.2f} s simulated in {wall:.3f} s wall "
           f"= {simulated / wall:.1f} simulated seconds per wall second")

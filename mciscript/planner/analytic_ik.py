@@ -115,7 +115,7 @@ def _two_axis(first: _Axis, between: np.ndarray, second: _Axis, k: np.ndarray, m
 class ClosedFormIk:
     """The solver for one model; angles in radians, in the chain's joint order J1..J7."""
 
-    def __init__(self, model: pin.Model, layout: str, held: int, flange: int):
+    def __init__(self, model: pin.Model, layout: str, held: int, flange: int, j4_limits=(-math.inf, math.inf)):
         if layout not in SOLVERS:
             raise LayoutError(f"unknown solver '{layout}' (known: {', '.join(SOLVERS)})")
         if model.nq != 7:
@@ -129,6 +129,7 @@ class ClosedFormIk:
         if model.frames[flange].parentJoint != 7:
             raise LayoutError("the flange must be a frame on J7's link")
         self.layout = layout
+        self.j4_limits = j4_limits  # radians: an elbow root outside them is dropped at once
         self.P = [model.jointPlacements[i] for i in range(1, 8)]
         self.R = [p.rotation.copy() for p in self.P]
         self.t = [p.translation.copy() for p in self.P]
@@ -168,7 +169,9 @@ class ClosedFormIk:
         """J4 from the shoulder-wrist distance d: |R4 rot(q4) f - g|² = d², i.e.
         u · rot(q4) f = (|g|² + |f|² - d²) / 2 with u = R4ᵀ g (J3's frame)."""
         A, B, D, lengths = self._elbow_terms
-        return _cos_sin_roots(A, B, (lengths - wrist_from_shoulder**2) / 2.0 - D)
+        lo, hi = self.j4_limits
+        return [(q4, sign) for q4, sign in _cos_sin_roots(A, B, (lengths - wrist_from_shoulder**2) / 2.0 - D)
+                if any(lo - 1e-9 <= q4 + turn <= hi + 1e-9 for turn in (-2 * math.pi, 0.0, 2 * math.pi))]
 
     def _elbow_sign(self, q4: float) -> int:
         A, B, _, _ = self._elbow_terms

@@ -153,7 +153,7 @@ class ArmKinematics:
         if not self.profile.ik_solver:
             return None
         try:
-            return ClosedFormIk(self.model, self.profile.ik_solver, self.redundant, self.flange)
+            return ClosedFormIk(self.model, self.profile.ik_solver, self.redundant, self.flange, (self.lower[3], self.upper[3]))
         except LayoutError as e:
             raise ModelError(f"{self.profile.source}: [ik] solver: {e}") from None
 
@@ -188,6 +188,21 @@ class ArmKinematics:
     def control_point(self, joints_deg, base: HgMatrix, tool: HgMatrix) -> HgMatrix:
         """The control point's pose in the robot frame (mm)."""
         return to_hgmatrix(to_se3(base) * self.flange_placement(joints_deg) * to_se3(tool))
+
+    def control_point_positions(self, joints_rows_deg: np.ndarray, base: HgMatrix, tool: HgMatrix) -> np.ndarray:
+        """The control point's position (mm, robot frame) for each row of joint angles: one
+        Pinocchio FK per row and no matrices built, for checks along a path."""
+        b, t = to_se3(base), to_se3(tool)
+        q = np.zeros((len(joints_rows_deg), self.model.nq))
+        q[:, self.index] = np.radians(joints_rows_deg)
+        offset = t.translation
+        points = np.empty((len(q), 3))
+        model, data, fid = self.model, self.data, self.flange
+        for i, row in enumerate(q):
+            pin.framesForwardKinematics(model, data, row)
+            m = data.oMf[fid]
+            points[i] = m.rotation @ offset + m.translation
+        return (points @ b.rotation.T + b.translation) * 1000.0
 
     def pose(self, joints_deg, base: HgMatrix, tool: HgMatrix) -> CarPosWithElbow:
         """The feedback pose: control point, the redundant joint's angle, and the structFlag bits."""

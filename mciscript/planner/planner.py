@@ -122,11 +122,20 @@ class Planner:
         return result.joints
 
     def _check_ptp_box(self, path: JointPath, settings) -> None:
-        base, tool = settings.base_offset, settings.control_point_offset
-        box = BoxWatch(self, settings.soft_limit_cartesian, self.kinematics.control_point(path.start, base, tool).translation)
+        """The Cartesian soft limits at PTP_SAMPLES points of the move, checked in one batch;
+        the points are walked one by one only when one is outside (for the message)."""
+        s = np.arange(PTP_SAMPLES + 1) / PTP_SAMPLES
+        start, end = np.array(path.start), np.array(path.end)
+        points = self.kinematics.control_point_positions(start + np.outer(s, end - start), settings.base_offset,
+                                                         settings.control_point_offset)
+        box = settings.soft_limit_cartesian
+        lower = np.array([limit.lower for limit in box]) - 1e-9
+        upper = np.array([limit.upper for limit in box]) + 1e-9
+        if bool(((points >= lower) & (points <= upper)).all()):
+            return
+        watch = BoxWatch(self, box, tuple(points[0]))
         for i in range(1, PTP_SAMPLES + 1):
-            s = i / PTP_SAMPLES
-            box.check(self.kinematics.control_point(path.joints_at(s), base, tool).translation, f"{format_number(100 * s)} % along the move")
+            watch.check(tuple(float(v) for v in points[i]), f"{format_number(100 * s[i])} % along the move")
 
     # ---- linear ---------------------------------------------------------------------------------
 

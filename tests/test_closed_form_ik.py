@@ -1,0 +1,62 @@
+"""The closed-form IK (mciscript/planner/analytic_ik.py): every solution it gives reaches the pose,
+the configuration the pose came from is among them, each labelled with the branch signs that
+the configuration's own signs say; and the profile keys that choose it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mciscript.planner.analytic_ik import ClosedFormIk, LayoutError
+from mciscript.planner.kinematics import ArmKinematics, ModelError
+from mciscript.profile import ProfileError, load_profile
+from tests.test_profile import variant
+
+
+@pytest.mark.parametrize("robot, layout, held", [("crane_x7", "srs", 2), ("panda", "panda", 6)])
+def test_every_solution_reaches_the_pose_and_the_original_is_among_them(robot, layout, held):
+    kin = ArmKinematics(load_profile(robot))
+    solver = ClosedFormIk(kin.model, layout, held, kin.flange)
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        q = kin.lower + (kin.upper - kin.lower) * rng.random(7)
+        pin.framesForwardKinematics(kin.model, kin.data, q)
+        target = kin.data.oMf[kin.flange].copy()
+        solutions = solver.solve(target, q[held])
+        assert len(solutions) >= 2
+        for joints, signs in solutions:
+            pin.framesForwardKinematics(kin.model, kin.data, joints)
+            assert np.linalg.norm(pin.log6(kin.data.oMf[kin.flange].actInv(target)).vector) < 1e-9
+            assert solver.signs(joints) == signs
+            assert joints[held] == pytest.approx(q[held])
+        matches = [s for j, s in solutions if np.abs((j - q + math.pi) % (2 * math.pi) - math.pi).max() < 1e-7]
+        assert matches == [solver.signs(q)]
+        # Asking for one branch gives that solution only.
+        assert [s for _, s in solver.solve(target, q[held], matches[0])] == matches
+
+
+def test_a_model_without_the_layout_is_refused():
+    kin = ArmKinematics(load_profile("panda"))
+    with pytest.raises(LayoutError, match="J4 on J3's axis"):
+        ClosedFormIk(kin.model, "srs", 2, kin.flange)  # the Panda's elbow is offset
+
+
+def test_a_profile_whose_model_does_not_fit_its_solver_is_a_model_error(tmp_path):
+    path = variant(tmp_path, "[urdf]\n", '[ik]\nsolver = "srs"\n\n[urdf]\n')  # the Panda, J3 held
+    with pytest.raises(ModelError, match=r"\[ik\] solver: the 'srs' solver needs J4 on J3's axis"):
+        ArmKinematics(load_profile(str(path)))
+
+
+def test_unknown_solvers_and_branch_bits_without_a_solver_are_refused(tmp_path):
+    path = variant(tmp_path, "[urdf]\n", '[ik]\nsolver = "spherical"\n\n[urdf]\n')
+    with pytest.raises(ProfileError, match=r"key 'ik.solver' must be one of 'srs', 'panda', got \"spherical\""):
+        load_profile(str(path))
+    path = variant(tmp_path, "[gripper]\n", '[[struct_flag]]\nbit = 0\nname = "s"\nbranch = "shoulder"\n\n[gripper]\n')
+    with pytest.raises(ProfileError, match=r"needs a closed-form IK solver \(\[ik\] solver\)"):
+        load_profile(str(path))
+    path = variant(tmp_path, "[gripper]\n", '[[struct_flag]]\nbit = 0\nname = "s"\nbranch = "knee"\n\n[gripper]\n')
+    with pytest.raises(ProfileError, match="must be one of 'shoulder', 'elbow', 'wrist'"):
+        load_profile(str(path))
