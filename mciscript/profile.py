@@ -70,8 +70,9 @@ class GripperSpec:
 class StructFlagBit:
     """One bit of structFlag (CONTROLLER.md §4): set when joint J(joint+1) is below `below`
     degrees, or, with wrist_frame, when that frame's origin is behind J1's axis (shoulder),
-    or, with branch, when the closed-form IK's branch ("shoulder", "elbow", "wrist") is
-    the other one than in the start configuration."""
+    or, with branch, when the closed-form IK's branch ("shoulder", "elbow", "wrist"), or the
+    sign of the Jacobian's determinant with the redundant joint held ("jacobian"), is the
+    other one than in the start configuration."""
 
     bit: int
     name: str
@@ -79,6 +80,7 @@ class StructFlagBit:
     below: float = 0.0
     wrist_frame: str = ""
     branch: str = ""
+    turn: bool = False  # a turn bit (joint below 0): it names no branch, so structFlag 0 only prefers it
 
 
 @dataclass(frozen=True)
@@ -415,7 +417,8 @@ def parse_profile(data: dict[str, Any], label: str) -> RobotProfile:
 
 
 IK_SOLVERS = ("srs", "panda")  # the closed-form solvers (mciscript/planner/analytic_ik.py)
-IK_BRANCHES = ("shoulder", "elbow", "wrist")
+IK_BRANCHES = ("shoulder", "elbow", "wrist")  # of a closed-form solver
+JACOBIAN_BRANCH = "jacobian"  # the sign of det J with the redundant joint held: any arm
 
 
 def _read_ik(top: _Table) -> str:
@@ -440,11 +443,14 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...], ik_solver: str
         name = t.text("name")
         if t.has("wrist_frame"):
             bits.append(StructFlagBit(bit, name, wrist_frame=t.text("wrist_frame")))
+        elif t.has("turn"):
+            joint = t.whole("turn", 1, len(joints)) - 1
+            bits.append(StructFlagBit(bit, name, joint=joint, below=0.0, turn=True))
         elif t.has("branch"):
             branch = t.text("branch")
-            if branch not in IK_BRANCHES:
-                t.fail("branch", f"must be one of {', '.join(repr(b) for b in IK_BRANCHES)}, got {_toml_repr(branch)}")
-            if not ik_solver:
+            if branch not in (*IK_BRANCHES, JACOBIAN_BRANCH):
+                t.fail("branch", f"must be one of {', '.join(repr(b) for b in (*IK_BRANCHES, JACOBIAN_BRANCH))}, got {_toml_repr(branch)}")
+            if branch != JACOBIAN_BRANCH and not ik_solver:
                 t.fail("branch", "needs a closed-form IK solver ([ik] solver), whose branches it names")
             bits.append(StructFlagBit(bit, name, branch=branch))
         else:

@@ -45,18 +45,18 @@ def test_a_model_without_the_layout_is_refused():
 
 
 def test_a_profile_whose_model_does_not_fit_its_solver_is_a_model_error(tmp_path):
-    path = variant(tmp_path, "[urdf]\n", '[ik]\nsolver = "srs"\n\n[urdf]\n')  # the Panda, J3 held
+    path = variant(tmp_path, 'solver = "panda"', 'solver = "srs"')  # the Panda's elbow is offset
     with pytest.raises(ModelError, match=r"\[ik\] solver: the 'srs' solver needs J4 on J3's axis"):
         ArmKinematics(load_profile(str(path)))
 
 
 def test_unknown_solvers_and_branch_bits_without_a_solver_are_refused(tmp_path):
-    path = variant(tmp_path, "[urdf]\n", '[ik]\nsolver = "spherical"\n\n[urdf]\n')
+    path = variant(tmp_path, 'solver = "panda"', 'solver = "spherical"')
     with pytest.raises(ProfileError, match=r"key 'ik.solver' must be one of 'srs', 'panda', got \"spherical\""):
         load_profile(str(path))
-    path = variant(tmp_path, "[gripper]\n", '[[struct_flag]]\nbit = 0\nname = "s"\nbranch = "shoulder"\n\n[gripper]\n')
+    path = variant(tmp_path, '[ik]\nsolver = "panda"', "")  # its shoulder, elbow and wrist bits stay
     with pytest.raises(ProfileError, match=r"needs a closed-form IK solver \(\[ik\] solver\)"):
         load_profile(str(path))
-    path = variant(tmp_path, "[gripper]\n", '[[struct_flag]]\nbit = 0\nname = "s"\nbranch = "knee"\n\n[gripper]\n')
-    with pytest.raises(ProfileError, match="must be one of 'shoulder', 'elbow', 'wrist'"):
+    path = variant(tmp_path, 'branch = "jacobian"', 'branch = "knee"')
+    with pytest.raises(ProfileError, match="must be one of 'shoulder', 'elbow', 'wrist', 'jacobian'"):
         load_profile(str(path))

@@ -24,6 +24,18 @@ def configurations(profile, margin: float = 5.0):
     return st.tuples(*(st.floats(j.lower + margin, j.upper - margin) for j in profile.joints))
 
 
+def away_from_branch_edges(kin, q, step: float = 1.0) -> bool:
+    """Turning any one joint by step degrees either way keeps the structFlag."""
+    flag = kin.struct_flag(q)
+    for j in range(len(q)):
+        for d in (-step, step):
+            moved = list(q)
+            moved[j] += d
+            if kin.struct_flag(moved) != flag:
+                return False
+    return True
+
+
 @pytest.mark.parametrize("name", ["panda", "xarm6"])
 def test_fk_ik_fk_round_trip(name):
     """IK from the start configuration: every solution it gives is exact, and it almost always
@@ -37,7 +49,8 @@ def test_fk_ik_fk_round_trip(name):
     def round_trip(q):
         assume(kin.manipulability(q) > 0.005)  # away from singularities, where IK is ill-posed
         # and away from the edges of structFlag's branches, where both sides are the same pose
-        assume(all(abs(q[b.joint] - b.below) > 2.0 for b in profile.struct_flag_bits if not b.wrist_frame))
+        assume(all(abs(q[b.joint] - b.below) > 2.0 for b in profile.struct_flag_bits if not (b.wrist_frame or b.branch)))
+        assume(away_from_branch_edges(kin, q))
         target = kin.pose(q, IDENTITY, tool)
         result = kin.solve(target, profile.start, IDENTITY, tool)
         tried.append(q)

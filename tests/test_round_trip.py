@@ -8,7 +8,7 @@ import pytest
 from tests.round_trip import round_trip
 
 
-@pytest.mark.parametrize("robot", ["crane_x7"])
+@pytest.mark.parametrize("robot", ["panda", "crane_x7"])
 def test_a_taught_pose_brings_the_arm_back_to_the_same_joints(robot):
     tried, same, misses = round_trip(robot, 60)
     assert tried == 60

@@ -120,9 +120,12 @@ class ClosedFormIk:
             raise LayoutError(f"unknown solver '{layout}' (known: {', '.join(SOLVERS)})")
         if model.nq != 7:
             raise LayoutError(f"the '{layout}' solver needs 7 arm joints, the model has {model.nq}")
-        wanted_held = 2 if layout == "srs" else 6
-        if held != wanted_held:
-            raise LayoutError(f"the '{layout}' solver holds J{wanted_held + 1}: redundant_joint must be {wanted_held}")
+        if layout == "srs" and held != 2:
+            raise LayoutError("the 'srs' solver holds J3: redundant_joint must be 2")
+        if layout == "panda" and held not in (2, 6):
+            raise LayoutError("the 'panda' solver holds J3 or J7: redundant_joint must be 2 or 6")
+        self.held = held
+        self.sweeps = layout == "panda" and held == 2  # J3 held: J7 is searched for (slower)
         for i in range(1, 8):
             if model.parents[i] != i - 1 or model.joints[i].idx_q != i - 1:
                 raise LayoutError("the arm joints must form one chain J1..J7 in the profile's order")
@@ -143,6 +146,10 @@ class ClosedFormIk:
         self.forearm = self.t[4] + self.R[4] @ self.t[5]  # J4's origin to the wrist point, J4's frame
         self._k3, self._e3 = self.R[2] @ self.axes[2].a, _normal(self.axes[2].a)
         self._k7, self._e7 = self.R[6] @ self.axes[6].a, _normal(self.axes[6].a)
+        self._wrist_a = self.R[5].T @ self.axes[4].a
+        self._wrist_ab = float(self._wrist_a @ self.axes[5].a)
+        self._shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)
+        self._sweep = np.linspace(-math.pi, math.pi, SWEEP_SAMPLES)
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -158,6 +165,8 @@ class ClosedFormIk:
         if self.layout == "panda":
             if np.linalg.norm(t[5]) > _TOLERANCE:
                 raise LayoutError("the 'panda' solver needs J5 and J6 to meet in one point")
+            if not all(axis.z for axis in ax):
+                raise LayoutError("the 'panda' solver needs every joint to turn about its frame's z axis")
             return
         along(t[3], ax[2], "J4 on J3's axis")
         along(t[5], ax[4], "J6 on J5's axis")
@@ -184,6 +193,8 @@ class ClosedFormIk:
         end = flange * self.flange_inverse  # J7's frame
         if self.layout == "srs":
             return self._solve_srs(end, held_angle, wanted)
+        if self.held == 2:
+            return self._sweep_j7(end, held_angle, wanted)
         return self._solve_panda(end, held_angle, wanted)
 
     def _solve_srs(self, end: pin.SE3, q3: float, wanted):
@@ -218,6 +229,61 @@ class ClosedFormIk:
                     rest = (ax[0].rot(q1) @ R[1] @ ax[1].rot(q2) @ R[2]).T @ M
                     q3 = _angle_about(ax[2], self._e3, rest @ self._e3)
                     solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
+        return solutions
+
+    # ---- the Panda with J3 held: J7 swept ------------------------------------------------------------
+
+    def _panda_over_j7(self, end: pin.SE3, q7: np.ndarray, signs) -> np.ndarray:
+        """The closed form with J7 held, for an array of J7 angles at once, on one branch:
+        rows of seven angles, NaN where that branch has no solution."""
+        R, t, ax = self.R, self.t, self.axes
+        shoulder_sign, elbow_sign, wrist_sign = signs
+        r6 = end.rotation @ _rot_z(-q7, ax[6].z) @ R[6].T
+        wrist = end.translation - r6 @ t[6]
+        s6 = (np.swapaxes(r6, 1, 2) @ (self.shoulder - wrist)[:, :, None])[:, :, 0]
+        A, B, D, lengths = self._elbow_terms
+        c = ((lengths - (s6 * s6).sum(axis=1)) / 2.0 - D) / math.hypot(A, B)
+        q4 = math.atan2(B, A) + elbow_sign * _arccos_or_nan(c)
+        r4 = R[3] @ _rot_z(q4, ax[3].z)
+        m = (np.swapaxes(r4, 1, 2) @ self.g - t[4]) @ R[4]
+        # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · s6 = m
+        a, b, ab = self._wrist_a, ax[5].a, self._wrist_ab
+        bk = s6 @ b
+        A6 = s6 @ a - ab * bk
+        B6 = _cross_rows(b, s6) @ a
+        q6 = np.arctan2(B6, A6) + wrist_sign * _arccos_or_nan((m @ ax[4].a - ab * bk) / np.hypot(A6, B6))
+        p = ((R[5] @ _rot_z(q6, ax[5].z)) @ s6[:, :, None])[:, :, 0]
+        q5 = _angles_about_z(p, m, ax[4].z)
+        chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ R[5] @ _rot_z(q6, ax[5].z)
+        M = R[0].T @ r6 @ np.swapaxes(chain, 1, 2)
+        # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · k3 = M a3
+        A2, B2, D2 = self._shoulder_terms
+        target = M @ ax[2].a
+        q2 = math.atan2(B2, A2) + shoulder_sign * _arccos_or_nan((target @ ax[0].a - D2) / math.hypot(A2, B2))
+        p = (R[1] @ _rot_z(q2, ax[1].z)) @ self._k3
+        q1 = _angles_about_z(p, target, ax[0].z)
+        upto3 = _rot_z(q1, ax[0].z) @ R[1] @ _rot_z(q2, ax[1].z) @ R[2]
+        e3 = (np.swapaxes(upto3, 1, 2) @ (M @ self._e3)[:, :, None])[:, :, 0]
+        q3 = _angles_about_z(np.broadcast_to(self._e3, e3.shape), e3, ax[2].z)
+        return np.stack([q1, q2, q3, q4, q5, q6, q7], axis=1)
+
+    def _sweep_j7(self, end: pin.SE3, q3: float, wanted):
+        """J3 held: the J7 angles where a J7-held branch puts J3 at q3. J7 is sampled over a
+        turn; each crossing is refined by regula falsi, each end of a branch (where it meets
+        its sibling, the arm singular) is found by bisection and looked at too."""
+        solutions = []
+        for signs in _branches(wanted):
+            def miss(q7s):
+                return _wrap(self._panda_over_j7(end, q7s, signs)[:, 2] - q3)
+
+            brackets = _crossings(self._sweep, miss(self._sweep), miss)
+            if brackets:
+                lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
+                lo, hi = _regula_falsi(lo, hi, miss)
+                found = self._panda_over_j7(end, (lo + hi) / 2, signs)
+                for row in found[~np.isnan(found).any(axis=1)]:
+                    row[2] = q3
+                    solutions.append((row, signs))
         return solutions
 
     def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
@@ -258,6 +324,93 @@ class ClosedFormIk:
             p = p + r @ self.t[i]
             r = r @ self.R[i] @ self.axes[i].rot(q[i])
         return p
+
+
+SWEEP_SAMPLES = 181  # J7 angles over a turn (2 degrees apart) where J3's angle is looked at
+SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Marquardt polishes)
+CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
+EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
+NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
+
+
+def _branches(wanted):
+    """Every (shoulder, elbow, wrist) sign triple that fits wanted (None: either)."""
+    choices = [(w,) if w is not None else (1, -1) for w in wanted]
+    return [(a, b, c) for a in choices[0] for b in choices[1] for c in choices[2]]
+
+
+def _wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def _arccos_or_nan(c: np.ndarray) -> np.ndarray:
+    """arccos where |c| <= 1 (rounding allowed), NaN where the step has no root."""
+    return np.arccos(np.where(np.abs(c) <= 1.0 + 1e-9, np.clip(c, -1.0, 1.0), np.nan))
+
+
+def _rot_z(q: np.ndarray, z: float) -> np.ndarray:
+    """Rotations about ±z (z = 1 or -1) by each angle of q: shape (n, 3, 3)."""
+    c, s = np.cos(q), z * np.sin(q)
+    out = np.zeros((len(q), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
+
+
+def _angles_about_z(p: np.ndarray, q: np.ndarray, z: float) -> np.ndarray:
+    """For each row, the angle about ±z that turns p's xy projection onto q's."""
+    return z * np.arctan2(p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0], p[:, 0] * q[:, 0] + p[:, 1] * q[:, 1])
+
+
+def _cross_rows(b: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """b × each row of k."""
+    return np.stack([b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]], axis=1)
+
+
+def _crossings(x: np.ndarray, f: np.ndarray, evaluate, depth: int = 0) -> list[tuple[float, float]]:
+    """Intervals of x where the wrapped angle f crosses zero. Neighbours of opposite sign are
+    one; a jump by more than pi/2 (a wrap-around, or a crossing too steep to tell) and a
+    near miss (both within NEAR of zero: maybe a touch, maybe two crossings) are sampled
+    again 8 times finer; at an end of the branch (defined on one side only) the end is found
+    by bisection and the stretch up to it sampled densely near it, where the angle changes
+    as the square root of the distance."""
+    found = []
+    ok = ~np.isnan(f)
+    for i in range(len(x) - 1):
+        a, b = f[i], f[i + 1]
+        if ok[i] and ok[i + 1]:
+            steep = abs(a - b) >= math.pi / 2
+            if (a <= 0.0) != (b <= 0.0) and not steep:
+                found.append((x[i], x[i + 1]))
+            elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
+                inner = np.linspace(x[i], x[i + 1], 9)
+                found += _crossings(inner, evaluate(inner), evaluate, depth + 1)
+        elif ok[i] != ok[i + 1] and depth == 0:
+            inside, outside = (x[i], x[i + 1]) if ok[i] else (x[i + 1], x[i])
+            for _ in range(EDGE_ROUNDS):
+                points = np.linspace(inside, outside, 17)
+                valid = ~np.isnan(evaluate(points))
+                last = int(np.argmin(valid)) - 1  # points[0] is valid, some later one is not
+                inside, outside = points[last], points[last + 1]
+            near = inside + (x[i] - inside if ok[i] else x[i + 1] - inside) * (np.arange(13) / 12.0) ** 2
+            found += _crossings(near, evaluate(near), evaluate, depth + 1)
+    return found
+
+
+def _regula_falsi(lo: np.ndarray, hi: np.ndarray, evaluate):
+    """Narrow every bracket [lo, hi] of a sign change of evaluate at once (Illinois)."""
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    f_lo, f_hi = evaluate(lo), evaluate(hi)
+    for _ in range(SWEEP_REFINEMENTS):
+        mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        mid = np.where(np.isfinite(mid) & (mid > lo) & (mid < hi), mid, (lo + hi) / 2)
+        f_mid = evaluate(mid)
+        f_mid = np.where(np.isnan(f_mid), 0.0, f_mid)
+        left = (f_mid <= 0.0) == (f_lo <= 0.0)
+        lo, f_lo, f_hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, f_hi / 2, f_hi)
+        hi, f_hi, f_lo = np.where(left, hi, mid), np.where(left, f_hi, f_mid), np.where(left, f_lo, f_lo / 2)
+        if float(np.max(hi - lo)) < 1e-10:
+            break
+    return lo, hi
 
 
 def _keep(roots, sign, at: int = 1):

@@ -146,8 +146,14 @@ class ArmKinematics:
         self._shoulder, self._reach = self._reach_sphere()
         self.closed_form = self._closed_form()
         self._start_signs = self.closed_form.signs(np.radians(profile.start)) if self.closed_form else None
-        self._branch_bits = tuple((1 << b.bit, BRANCHES.index(b.branch)) for b in self.struct_bits if b.branch)
+        self._branch_bits = tuple((1 << b.bit, BRANCHES.index(b.branch)) for b in self.struct_bits if b.branch in BRANCHES)
         self._only_branch_bits = len(self._branch_bits) == len(self.struct_bits)
+        self._start_determinant = self._held_determinant(self._q(profile.start)) > 0.0
+        # Bits that name a solution but no branch of the arm with its redundant joint held: the
+        # arm crosses their edges without a singularity (turn bits; with J3 held, the branches
+        # of the closed form that holds J7).
+        sweeps = self.closed_form is not None and self.closed_form.sweeps
+        self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or (sweeps and b.branch in BRANCHES))
 
     def _closed_form(self) -> ClosedFormIk | None:
         if not self.profile.ik_solver:
@@ -222,11 +228,18 @@ class ArmKinematics:
         if self._only_branch_bits:
             return flag
         for bit in self.struct_bits:
-            if not bit.branch and self._bit_is_set(bit, joints_deg):
+            if bit.branch not in BRANCHES and self._bit_is_set(bit, joints_deg):
                 flag |= 1 << bit.bit
         return flag
 
+    def _held_determinant(self, q: np.ndarray) -> float:
+        """det of the Jacobian of the joints IK moves (the redundant joint held)."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
+        return float(np.linalg.det(J))
+
     def _bit_is_set(self, bit: StructFlagBit, joints_deg) -> bool:
+        if bit.branch:  # "jacobian": the closed form's branches are counted in _flag
+            return (self._held_determinant(self._q(joints_deg)) > 0.0) != self._start_determinant
         if bit.wrist_frame:
             # Shoulder: the wrist centre behind the plane of J1's axis and its heading.
             q = self._q(joints_deg)
@@ -284,9 +297,17 @@ class ArmKinematics:
                                 f"elbow {format_number(elbow)} is outside J{self.redundant + 1}'s range {format_number(j.lower)}..{format_number(j.upper)}")
             held = math.radians(elbow)
             start[self.index[self.redundant]] = held
-        # structFlag 0: the branch of the start; a Cartesian move never flips a branch unless asked.
-        wanted = (target.structFlag or self.struct_flag(start_deg)) if self.struct_bits else None
+        # structFlag 0: the branch of the start (its turn bits preferred, not required); a
+        # Cartesian move never flips a branch unless asked.
+        wanted = self._wanted(target.structFlag, start_deg) if self.struct_bits else None
         if self.closed_form is not None:
+            if self.closed_form.sweeps:  # slow: first the solution nearest the start
+                q, _, _ = self._solve_from(start, flange_target, held, START_ITERATIONS)
+                if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
+                    if self.struct_flag(self._joints(q)) != wanted.preferred:  # structFlag 0: the start's labels if it can
+                        exact = self._solve_closed_form(flange_target, held, start, _Wanted(wanted.preferred, -1, wanted.preferred))
+                        q = q if exact is None else exact
+                    return IkResult(self._joints(q), 0.0, 0.0)
             found = self._solve_closed_form(flange_target, held, start, wanted)
             if found is not None:
                 return IkResult(self._joints(found), 0.0, 0.0)
@@ -299,43 +320,56 @@ class ArmKinematics:
             if q is None:
                 best = min(best, (pos_err, rot_err))
                 continue
-            if wanted is not None and self.struct_flag(self._joints(q)) != wanted:
-                reason = f"no solution on the branch structFlag={wanted} was found"
+            if wanted is not None and not wanted.fits(self.struct_flag(self._joints(q))):
+                reason = f"no solution on the branch structFlag={wanted.value} was found"
                 continue
             return IkResult(self._joints(q), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
 
-    def _wanted_signs(self, wanted: int | None) -> list:
+    def _wanted(self, flag: int, start_deg) -> _Wanted:
+        """What a structFlag asks for (0: the start's): its branch bits required, its label
+        bits (which name no branch) preferred, not required."""
+        given = flag or self.struct_flag(start_deg)
+        return _Wanted(given & ~self.label_mask, ~self.label_mask, given)
+
+    def _wanted_signs(self, wanted: _Wanted | None) -> list:
         """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
         signs: list = [None, None, None]
-        if wanted is not None and self._only_branch_bits:
+        if wanted is not None:
             for mask, branch in self._branch_bits:
-                signs[branch] = -self._start_signs[branch] if wanted & mask else self._start_signs[branch]
+                signs[branch] = -self._start_signs[branch] if wanted.preferred & mask else self._start_signs[branch]
         return signs
 
-    def _solve_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: int | None):
+    def _solve_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
         """The closed-form solution on the wanted branch within the joint limits (nearest the
         start if the profile's bits leave several), polished if the model needs it; else None."""
-        best, best_distance = None, math.inf
-        for q, signs in self.closed_form.solve(target, held, self._wanted_signs(wanted)):
+        found = self._closed_form_on(target, held, start, wanted, self._wanted_signs(wanted))
+        if found is None and wanted is not None and self.closed_form.sweeps and self.label_mask & ~wanted.mask:
+            found = self._closed_form_on(target, held, start, wanted, (None, None, None))  # labels are only preferred
+        return found
+
+    def _closed_form_on(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None, signs_wanted):
+        candidates = []
+        for q, signs in self.closed_form.solve(target, held, signs_wanted):
             q = _into_limits(q, self.lower, self.upper)
             if q is None:
                 continue
-            if wanted is not None and self._flag(signs, np.degrees(q)) != wanted:
-                continue
-            distance = float(np.abs(q - start[self.index]).max())
-            if distance < best_distance:
-                best, best_distance = q, distance
-        if best is None:
-            return None
-        q = np.zeros(self.model.nq)
-        q[self.index] = best
-        pin.framesForwardKinematics(self.model, self.data, q)
-        err = pin.log6(self.data.oMf[self.flange].actInv(target)).vector
-        if float(err[:3] @ err[:3]) < POSITION_TOLERANCE**2 and float(err[3:] @ err[3:]) < ROTATION_TOLERANCE**2:
+            flag = self._flag(signs, np.degrees(q)) if wanted is not None else 0
+            if wanted is not None and not wanted.fits(flag):
+                continue  # (the closed form gave only the wanted branches; other bits are checked here)
+            rank = (wanted is not None and flag != wanted.preferred, float(np.abs(q - start[self.index]).max()))
+            candidates.append((rank, q))
+        for _, best in sorted(candidates, key=lambda c: c[0]):
+            q = np.zeros(self.model.nq)
+            q[self.index] = best
+            pin.framesForwardKinematics(self.model, self.data, q)
+            err = pin.log6(self.data.oMf[self.flange].actInv(target)).vector
+            if float(err[:3] @ err[:3]) >= POSITION_TOLERANCE**2 or float(err[3:] @ err[3:]) >= ROTATION_TOLERANCE**2:
+                q, _, _ = self._solve_from(q, target, held, START_ITERATIONS)  # a searched root, or the model's rounding
+                if q is None or not (wanted is None or wanted.fits(self.struct_flag(self._joints(q)))):
+                    continue  # polished onto the other side of a branch's edge
             return q
-        polished, _, _ = self._solve_from(q, target, held, START_ITERATIONS)
-        return polished
+        return None
 
     def track(self, target: CarPosWithElbow, previous_deg, base: HgMatrix, tool: HgMatrix) -> tuple[float, ...] | None:
         """The joints for a pose a small step from the previous one, solved from there only
@@ -349,17 +383,17 @@ class ArmKinematics:
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
 
-    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: int | None):
+    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle."""
-        if wanted is None or self.struct_flag(self._joints(start)) == wanted:
+        if wanted is None or wanted.fits(self.struct_flag(self._joints(start))):
             yield start, START_ITERATIONS
         seeds = self._seed_table(held)
         distance = np.linalg.norm(seeds.positions - target.translation, axis=1)
         cos_angle = (np.einsum("ij,kij->k", target.rotation, seeds.rotations) - 1.0) / 2.0
         distance += ROTATION_WEIGHT * np.arccos(np.clip(cos_angle, -1.0, 1.0))
         if wanted is not None:
-            distance[seeds.flags != wanted] = np.inf
+            distance[(seeds.flags & wanted.mask) != wanted.value] = np.inf
         for i in np.argsort(distance)[:SEED_TRIES]:
             if not math.isfinite(distance[i]):
                 break
@@ -465,6 +499,19 @@ def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndar
             return None
         q[i] = min(max(v, lo), hi)
     return q
+
+
+@dataclass(frozen=True)
+class _Wanted:
+    """The structFlag IK looks for: flag & mask must be value; preferred is the whole flag
+    it takes first when several solutions fit."""
+
+    value: int
+    mask: int
+    preferred: int
+
+    def fits(self, flag: int) -> bool:
+        return flag & self.mask == self.value
 
 
 @dataclass(frozen=True)

@@ -163,7 +163,9 @@ class Planner:
         length = math.dist(p0, p1)
         angle = _rotation_angle(start_pose, target.carPos)
         self.check_struct_flag(target.structFlag)
-        if self.kinematics.struct_bits and target.structFlag and target.structFlag != kin.struct_flag(start):
+        # A linear move keeps the branch; label bits (a joint's sign, say) come out as the line
+        # takes them.
+        if kin.struct_bits and target.structFlag and (target.structFlag ^ kin.struct_flag(start)) & ~kin.label_mask:
             raise PlanError(
                 f"a linear move cannot change the arm's configuration: it starts with structFlag="
                 f"{kin.struct_flag(start)}, the target asks for {target.structFlag}"
