@@ -274,12 +274,16 @@ class ClosedFormIk:
         solutions = []
         for signs in _branches(wanted):
             def miss(q7s):
-                return _wrap(self._panda_over_j7(end, q7s, signs)[:, 2] - q3)
+                """J3's distance from q3 (NaN where the branch has no solution) and how many
+                of the three steps (elbow, wrist, shoulder) have one."""
+                rows = self._panda_over_j7(end, q7s, signs)
+                steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
+                return _wrap(rows[:, 2] - q3), steps
 
-            brackets = _crossings(self._sweep, miss(self._sweep), miss)
+            brackets = _crossings(self._sweep, *miss(self._sweep), miss)
             if brackets:
                 lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
-                lo, hi = _regula_falsi(lo, hi, miss)
+                lo, hi = _regula_falsi(lo, hi, lambda x: miss(x)[0])
                 found = self._panda_over_j7(end, (lo + hi) / 2, signs)
                 for row in found[~np.isnan(found).any(axis=1)]:
                     row[2] = q3
@@ -331,6 +335,7 @@ SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Ma
 CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
 EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
 NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
+EDGE_SCALES = 20  # beyond a branch's end, samples at 2**-20 .. 1 of the way to the next
 
 
 def _branches(wanted):
@@ -366,34 +371,58 @@ def _cross_rows(b: np.ndarray, k: np.ndarray) -> np.ndarray:
     return np.stack([b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]], axis=1)
 
 
-def _crossings(x: np.ndarray, f: np.ndarray, evaluate, depth: int = 0) -> list[tuple[float, float]]:
-    """Intervals of x where the wrapped angle f crosses zero. Neighbours of opposite sign are
-    one; a jump by more than pi/2 (a wrap-around, or a crossing too steep to tell) and a
-    near miss (both within NEAR of zero: maybe a touch, maybe two crossings) are sampled
-    again 8 times finer; at an end of the branch (defined on one side only) the end is found
-    by bisection and the stretch up to it sampled densely near it, where the angle changes
-    as the square root of the distance."""
+def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, evaluate, depth: int = 0) -> list[tuple[float, float]]:
+    """Intervals of x where the wrapped angle f crosses zero; steps counts the closed form's
+    steps that have a solution (3: f is defined). Neighbours of opposite sign are one, unless
+    the branch has a gap between them; a jump by more than pi/2 (a wrap-around, or a crossing
+    too steep to tell) and a near miss (both within NEAR of zero) are sampled again 8 times
+    finer. Where a step gains or loses its solution (a branch's end: two branches meet, the
+    J7-held arm singular) the place is found by bisection and the stretch beyond it sampled
+    at distances halving down to a millionth, for the angle changes as the square root of
+    the distance there, and a branch may exist only for a hundredth of a degree."""
     found = []
-    ok = ~np.isnan(f)
     for i in range(len(x) - 1):
         a, b = f[i], f[i + 1]
-        if ok[i] and ok[i + 1]:
+        if steps[i] == steps[i + 1] == 3:
             steep = abs(a - b) >= math.pi / 2
             if (a <= 0.0) != (b <= 0.0) and not steep:
-                found.append((x[i], x[i + 1]))
+                if depth >= CLOSER_LOOKS:
+                    found.append((x[i], x[i + 1]))
+                    continue
+                inner = np.linspace(x[i], x[i + 1], 9)
+                values, inner_steps = evaluate(inner)
+                if (inner_steps < 3).any():  # a gap in the branch: two ends inside
+                    found += _crossings(inner, values, inner_steps, evaluate, depth + 1)
+                else:
+                    found.append((x[i], x[i + 1]))
             elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
                 inner = np.linspace(x[i], x[i + 1], 9)
-                found += _crossings(inner, evaluate(inner), evaluate, depth + 1)
-        elif ok[i] != ok[i + 1] and depth == 0:
-            inside, outside = (x[i], x[i + 1]) if ok[i] else (x[i + 1], x[i])
-            for _ in range(EDGE_ROUNDS):
-                points = np.linspace(inside, outside, 17)
-                valid = ~np.isnan(evaluate(points))
-                last = int(np.argmin(valid)) - 1  # points[0] is valid, some later one is not
-                inside, outside = points[last], points[last + 1]
-            near = inside + (x[i] - inside if ok[i] else x[i + 1] - inside) * (np.arange(13) / 12.0) ** 2
-            found += _crossings(near, evaluate(near), evaluate, depth + 1)
+                found += _crossings(inner, *evaluate(inner), evaluate, depth + 1)
+        elif steps[i] != steps[i + 1] and depth < CLOSER_LOOKS + 2:
+            found += _across_an_end(x[i], x[i + 1], evaluate, depth)
     return found
+
+
+def _across_an_end(a: float, b: float, evaluate, depth: int) -> list[tuple[float, float]]:
+    """Between a and b some step gains or loses its solution: find the first place from a
+    (bisection), sample the side with more steps at distances halving away from it, and go
+    on from there to b (there may be more: a branch can exist for a hundredth of a degree)."""
+    inside, outside = a, b
+    for _ in range(EDGE_ROUNDS):
+        points = np.linspace(inside, outside, 17)
+        _, point_steps = evaluate(points)
+        last = int(np.argmax(point_steps != point_steps[0])) - 1
+        inside, outside = points[last], points[last + 1]
+    _, (steps_in, steps_out) = evaluate(np.array([inside, outside]))
+    if steps_out > steps_in:
+        near, far = outside, b
+    else:
+        near, far = inside, a
+    beyond = near + (far - near) * 2.0 ** -np.arange(EDGE_SCALES, -1, -1)
+    beyond = np.concatenate(([near], beyond))
+    found = _crossings(beyond, *evaluate(beyond), evaluate, depth + 1)
+    rest = np.linspace(outside, b, 9)
+    return found + _crossings(rest, *evaluate(rest), evaluate, depth + 1)
 
 
 def _regula_falsi(lo: np.ndarray, hi: np.ndarray, evaluate):

@@ -37,6 +37,7 @@ ROTATION_TOLERANCE = 1e-5  # rad
 START_ITERATIONS = 15  # from the start configuration
 SEED_ITERATIONS = 40  # from each stored seed
 SEED_TRIES = 100  # stored seeds tried, nearest the target first
+EXACT_SEED_TRIES = 12  # of them, when only label bits are missing (they are preferred, not required)
 SEED_TABLE_SIZE = 512
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
@@ -301,36 +302,57 @@ class ArmKinematics:
         # Cartesian move never flips a branch unless asked.
         wanted = self._wanted(target.structFlag, start_deg) if self.struct_bits else None
         if self.closed_form is not None:
-            if self.closed_form.sweeps:  # slow: first the solution nearest the start
-                q, _, _ = self._solve_from(start, flange_target, held, START_ITERATIONS)
-                if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
-                    if self.struct_flag(self._joints(q)) != wanted.preferred:  # structFlag 0: the start's labels if it can
-                        exact = self._solve_closed_form(flange_target, held, start, _Wanted(wanted.preferred, -1, wanted.preferred))
-                        q = q if exact is None else exact
-                    return IkResult(self._joints(q), 0.0, 0.0)
-            found = self._solve_closed_form(flange_target, held, start, wanted)
+            found = self._solve_with_closed_form(flange_target, held, start, wanted)
             if found is not None:
                 return IkResult(self._joints(found), 0.0, 0.0)
             # No solution: the numerical search below says how near it gets (and catches a root
             # the closed form lost to rounding at the edge of the reach).
+        q, best, reason = self._search(start, flange_target, held, wanted, SEED_TRIES)
+        if q is not None:
+            return IkResult(self._joints(q), 0.0, 0.0)
+        return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _solve_with_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
+        """The solution with every bit of the flag if there is one, else (labels being only
+        preferred) one on its branch; None when the closed form finds neither."""
+        if wanted is None or wanted.mask == -1:  # every bit required
+            return self._solve_closed_form(target, held, start, wanted)
+        exact = _Wanted(wanted.preferred, -1, wanted.preferred)
+        nearest = None
+        if self.closed_form.sweeps:  # slow: first the solution nearest the start
+            q, _, _ = self._solve_from(start, target, held, START_ITERATIONS)
+            if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
+                if wanted.nearest or self.struct_flag(self._joints(q)) == wanted.preferred:
+                    return q
+                nearest = q
+        found = self._solve_closed_form(target, held, start, exact)
+        if found is None:  # a branch's stretch too short for the search to see: a few seeds
+            found, _, _ = self._search(start, target, held, exact, EXACT_SEED_TRIES)
+        if found is None:
+            found = nearest if nearest is not None else self._solve_closed_form(target, held, start, wanted)
+        return found
+
+    def _search(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
+        """Levenberg-Marquardt from the start and from up to `tries` stored seeds on the wanted
+        branch: (q or None, the best errors (m, rad), why none fits)."""
         best = (math.inf, math.inf)
         reason = ""
-        for seed, budget in self._seed_order(start, flange_target, held, wanted):
-            q, pos_err, rot_err = self._solve_from(seed, flange_target, held, budget)
+        for seed, budget in self._seed_order(start, target, held, wanted, tries):
+            q, pos_err, rot_err = self._solve_from(seed, target, held, budget)
             if q is None:
                 best = min(best, (pos_err, rot_err))
                 continue
             if wanted is not None and not wanted.fits(self.struct_flag(self._joints(q))):
                 reason = f"no solution on the branch structFlag={wanted.value} was found"
                 continue
-            return IkResult(self._joints(q), 0.0, 0.0)
-        return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+            return q, best, reason
+        return None, best, reason
 
     def _wanted(self, flag: int, start_deg) -> _Wanted:
-        """What a structFlag asks for (0: the start's): its branch bits required, its label
-        bits (which name no branch) preferred, not required."""
+        """What a structFlag asks for: its branch bits required, its label bits (which name
+        no branch) preferred, not required; 0: the start's branch, nearest the start first."""
         given = flag or self.struct_flag(start_deg)
-        return _Wanted(given & ~self.label_mask, ~self.label_mask, given)
+        return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
 
     def _wanted_signs(self, wanted: _Wanted | None) -> list:
         """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
@@ -357,7 +379,8 @@ class ArmKinematics:
             flag = self._flag(signs, np.degrees(q)) if wanted is not None else 0
             if wanted is not None and not wanted.fits(flag):
                 continue  # (the closed form gave only the wanted branches; other bits are checked here)
-            rank = (wanted is not None and flag != wanted.preferred, float(np.abs(q - start[self.index]).max()))
+            labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
+            rank = (labels_differ, float(np.abs(q - start[self.index]).max()))
             candidates.append((rank, q))
         for _, best in sorted(candidates, key=lambda c: c[0]):
             q = np.zeros(self.model.nq)
@@ -383,7 +406,7 @@ class ArmKinematics:
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
 
-    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None):
+    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle."""
         if wanted is None or wanted.fits(self.struct_flag(self._joints(start))):
@@ -394,7 +417,7 @@ class ArmKinematics:
         distance += ROTATION_WEIGHT * np.arccos(np.clip(cos_angle, -1.0, 1.0))
         if wanted is not None:
             distance[(seeds.flags & wanted.mask) != wanted.value] = np.inf
-        for i in np.argsort(distance)[:SEED_TRIES]:
+        for i in np.argsort(distance)[:tries]:
             if not math.isfinite(distance[i]):
                 break
             seed = seeds.configurations[i].copy()
@@ -509,6 +532,7 @@ class _Wanted:
     value: int
     mask: int
     preferred: int
+    nearest: bool = False  # structFlag 0: the solution nearest the start on the branch comes first
 
     def fits(self, flag: int) -> bool:
         return flag & self.mask == self.value
