@@ -3,6 +3,7 @@ kinematic backend (the reference), within the tracking tolerance the profile dec
 
 from __future__ import annotations
 
+import functools
 import io
 import os
 
@@ -15,6 +16,7 @@ from mciscript.controller.clock import SimulatedClock
 from mciscript.golden import find_programs, read_expectation
 from mciscript.interpreter import Interpreter
 from mciscript.loader import read_source
+from mciscript.planner.kinematics import ArmKinematics
 from mciscript.profile import load_profile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -51,6 +53,12 @@ def feedback_of(path: str, backend_name: str):
     return profile, seen
 
 
+@functools.cache
+def label_bits(robot: str) -> int:
+    """The structFlag bits of a profile that name a solution but no branch."""
+    return ArmKinematics(load_profile(robot)).label_mask
+
+
 @pytest.mark.parametrize("path", MOTION_PROGRAMS, ids=lambda p: os.path.basename(p))
 def test_sim_agrees_with_kinematic(path):
     profile, reference = feedback_of(path, "kinematic")
@@ -64,4 +72,7 @@ def test_sim_agrees_with_kinematic(path):
         elif name == "getFeedbackPosCartesian":
             worst = max(abs(a - b) for a, b in zip(expected.carPos.translation, got.carPos.translation))
             assert worst <= tolerance * profile.planner.tracking_mm_per_degree, f"{name} at {t:.3f} s differs by {worst:.4f} mm"
-            assert got.structFlag == expected.structFlag
+            # A label bit (a joint's sign, say: it names no branch) may differ where the joint
+            # sits on its edge, as the Panda's J1 and J5 do at the ready pose; branch bits may not.
+            labels = label_bits(profile.name)
+            assert got.structFlag & ~labels == expected.structFlag & ~labels
