@@ -393,7 +393,8 @@ def _pose_cases(b: _Builder):
     b.add("elbow-far-outside", with_elbow("1e9"), names=elbow)
     b.add("elbow-extreme", with_elbow("1e308"), names=elbow)
     flag = b.words("structFlag")
-    b.add("structFlag-undefined-bit", f"{base}, flag=1)" if rel else "here with flag = 1", names=flag)
+    # Bit 30: no shipped profile defines it (the Panda's bits are 0..5).
+    b.add("structFlag-undefined-bit", f"{base}, flag=1073741824)" if rel else "here with flag = 1073741824", names=flag)
     b.add("structFlag-all-bits", f"{base}, flag=4294967295)" if rel else "here with flag = 4294967295", names=flag)
 
 

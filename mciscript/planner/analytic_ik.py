@@ -12,7 +12,10 @@ A profile picks a solver with `[ik] solver` (docs/profiles.md):
   distance, J5 and J6 from where the shoulder lies seen from the wrist, J1..J3
   from the orientation left. This is the geometric construction of He and Liu
   (2021, "Analytical inverse kinematics for Franka Emika Panda"), here written
-  with Paden-Kahan subproblems on the URDF's own joint placements.
+  with Paden-Kahan subproblems on the URDF's own joint placements. With J3
+  held instead (the shipped Panda profile), J7 is searched for: the J7-held
+  closed form is evaluated for many J7 angles at once, and the places where it
+  puts J3 at the held angle are refined (_sweep_j7).
 
 Each step has up to two roots: angle = phase ± acos(...). The sign of the root
 is the branch ("shoulder", "elbow", "wrist"); where the two roots meet the arm
@@ -29,9 +32,16 @@ import math
 import numpy as np
 import pinocchio as pin
 
-BRANCHES = ("shoulder", "elbow", "wrist")
-SOLVERS = ("srs", "panda")
+from mciscript.profile import IK_BRANCHES as BRANCHES
+from mciscript.profile import IK_SOLVERS as SOLVERS
+
 _TOLERANCE = 1e-9  # m, rad: how far from the layout a placement may be
+SWEEP_SAMPLES = 181  # J7 angles over a turn (2 degrees apart) where J3's angle is looked at
+SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Marquardt polishes)
+CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
+EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
+NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
+EDGE_SCALES = 20  # beyond a branch's end, samples at 2**-20 .. 1 of the way to the next
 
 
 class LayoutError(ValueError):
@@ -328,14 +338,6 @@ class ClosedFormIk:
             p = p + r @ self.t[i]
             r = r @ self.R[i] @ self.axes[i].rot(q[i])
         return p
-
-
-SWEEP_SAMPLES = 181  # J7 angles over a turn (2 degrees apart) where J3's angle is looked at
-SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Marquardt polishes)
-CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
-EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
-NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
-EDGE_SCALES = 20  # beyond a branch's end, samples at 2**-20 .. 1 of the way to the next
 
 
 def _branches(wanted):
