@@ -12,6 +12,7 @@ import pytest
 
 from mciscript.planner.analytic_ik import ClosedFormIk, LayoutError
 from mciscript.planner.kinematics import ArmKinematics, ModelError
+from mciscript.mcitypes import HgMatrix
 from mciscript.profile import ProfileError, load_profile
 from tests.test_profile import variant
 
@@ -60,3 +61,15 @@ def test_unknown_solvers_and_branch_bits_without_a_solver_are_refused(tmp_path):
     path = variant(tmp_path, 'branch = "jacobian"', 'branch = "knee"')
     with pytest.raises(ProfileError, match="must be one of 'shoulder', 'elbow', 'wrist', 'jacobian'"):
         load_profile(str(path))
+
+
+@pytest.mark.parametrize("robot", ["panda", "crane_x7", "xarm6"])
+def test_the_batched_forward_kinematics_agrees_with_pinocchio(robot):
+    kin = ArmKinematics(load_profile(robot))
+    assert kin._chain is not None
+    tool = load_profile(robot).defaults.control_point_offset
+    rng = np.random.default_rng(5)
+    rows = np.degrees(kin.lower + (kin.upper - kin.lower) * rng.random((25, len(kin.lower))))
+    batched = kin.control_point_positions(rows, HgMatrix.identity(), tool)
+    for row, point in zip(rows, batched):
+        assert point == pytest.approx(kin.control_point(tuple(row), HgMatrix.identity(), tool).translation, abs=1e-9)

@@ -28,6 +28,7 @@ from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.numtext import format_number
 from mciscript.planner.analytic_ik import BRANCHES, ClosedFormIk, LayoutError
+from mciscript.planner.batch_fk import chain_fk
 from mciscript.profile import RobotProfile, StructFlagBit
 from mciscript.quiet import quiet
 
@@ -146,6 +147,7 @@ class ArmKinematics:
         self._failures: dict[tuple, IkResult] = {}
         self._shoulder, self._reach = self._reach_sphere()
         self.closed_form = self._closed_form()
+        self._chain = chain_fk(self.model, self.flange)
         self._start_signs = self.closed_form.signs(np.radians(profile.start)) if self.closed_form else None
         self._branch_bits = tuple((1 << b.bit, BRANCHES.index(b.branch)) for b in self.struct_bits if b.branch in BRANCHES)
         self._only_branch_bits = len(self._branch_bits) == len(self.struct_bits)
@@ -197,18 +199,19 @@ class ArmKinematics:
         return to_hgmatrix(to_se3(base) * self.flange_placement(joints_deg) * to_se3(tool))
 
     def control_point_positions(self, joints_rows_deg: np.ndarray, base: HgMatrix, tool: HgMatrix) -> np.ndarray:
-        """The control point's position (mm, robot frame) for each row of joint angles: one
-        Pinocchio FK per row and no matrices built, for checks along a path."""
+        """The control point's position (mm, robot frame) for each row of joint angles, all
+        rows at once (batch_fk; Pinocchio row by row for a model that is not a plain chain)."""
         b, t = to_se3(base), to_se3(tool)
         q = np.zeros((len(joints_rows_deg), self.model.nq))
         q[:, self.index] = np.radians(joints_rows_deg)
-        offset = t.translation
-        points = np.empty((len(q), 3))
-        model, data, fid = self.model, self.data, self.flange
-        for i, row in enumerate(q):
-            pin.framesForwardKinematics(model, data, row)
-            m = data.oMf[fid]
-            points[i] = m.rotation @ offset + m.translation
+        if self._chain is not None:
+            points = self._chain.points(q, t.translation)
+        else:
+            points = np.empty((len(q), 3))
+            for i, row in enumerate(q):
+                pin.framesForwardKinematics(self.model, self.data, row)
+                m = self.data.oMf[self.flange]
+                points[i] = m.rotation @ t.translation + m.translation
         return (points @ b.rotation.T + b.translation) * 1000.0
 
     def pose(self, joints_deg, base: HgMatrix, tool: HgMatrix) -> CarPosWithElbow:
