@@ -317,7 +317,7 @@ class ArmKinematics:
 
     def _solve_with_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
         """The solution with every bit of the flag if there is one, else (labels being only
-        preferred) one on its branch; None when the closed form finds neither."""
+        preferred) the one found from the start on its branch; None when neither is found."""
         if wanted is None or wanted.mask == -1:  # every bit required
             return self._solve_closed_form(target, held, start, wanted)
         exact = _Wanted(wanted.preferred, -1, wanted.preferred)
@@ -331,9 +331,7 @@ class ArmKinematics:
         found = self._solve_closed_form(target, held, start, exact)
         if found is None:  # a branch's stretch too short for the search to see: a few seeds
             found, _, _ = self._search(start, target, held, exact, EXACT_SEED_TRIES)
-        if found is None:
-            found = nearest if nearest is not None else self._solve_closed_form(target, held, start, wanted)
-        return found
+        return found if found is not None else nearest  # None: the numerical search takes over
 
     def _search(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """Levenberg-Marquardt from the start and from up to `tries` stored seeds on the wanted
