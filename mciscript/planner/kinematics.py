@@ -27,6 +27,8 @@ from eigenpy import LLT  # Pinocchio's own linear algebra: 4x faster than numpy'
 from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.numtext import format_number
+from mciscript.planner.analytic_ik import BRANCHES, ClosedFormIk, LayoutError
+from mciscript.planner.batch_fk import chain_fk
 from mciscript.profile import RobotProfile, StructFlagBit
 from mciscript.quiet import quiet
 
@@ -36,6 +38,7 @@ ROTATION_TOLERANCE = 1e-5  # rad
 START_ITERATIONS = 15  # from the start configuration
 SEED_ITERATIONS = 40  # from each stored seed
 SEED_TRIES = 100  # stored seeds tried, nearest the target first
+EXACT_SEED_TRIES = 12  # of them, when only label bits are missing (they are preferred, not required)
 SEED_TABLE_SIZE = 512
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
@@ -63,7 +66,21 @@ class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
 
 
+_SE3_CACHE: dict[HgMatrix, pin.SE3] = {}
+
+
 def to_se3(m: HgMatrix) -> pin.SE3:
+    """The SE3 of a matrix (the offsets recur on every call: the last few are kept)."""
+    found = _SE3_CACHE.get(m)
+    if found is None:
+        found = _make_se3(m)
+        if len(_SE3_CACHE) >= 16:
+            _SE3_CACHE.pop(next(iter(_SE3_CACHE)))
+        _SE3_CACHE[m] = found
+    return found.copy()
+
+
+def _make_se3(m: HgMatrix) -> pin.SE3:
     rows = m.rows
     rotation = np.array([r[:3] for r in rows])
     translation = np.array([r[3] for r in rows]) / 1000.0
@@ -129,6 +146,25 @@ class ArmKinematics:
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
         self._shoulder, self._reach = self._reach_sphere()
+        self.closed_form = self._closed_form()
+        self._chain = chain_fk(self.model, self.flange)
+        self._start_signs = self.closed_form.signs(np.radians(profile.start)) if self.closed_form else None
+        self._branch_bits = tuple((1 << b.bit, BRANCHES.index(b.branch)) for b in self.struct_bits if b.branch in BRANCHES)
+        self._only_branch_bits = len(self._branch_bits) == len(self.struct_bits)
+        self._start_determinant = self._held_determinant(self._q(profile.start)) > 0.0
+        # Bits that name a solution but no branch of the arm with its redundant joint held: the
+        # arm crosses their edges without a singularity (turn bits; with J3 held, the branches
+        # of the closed form that holds J7).
+        sweeps = self.closed_form is not None and self.closed_form.sweeps
+        self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or (sweeps and b.branch in BRANCHES))
+
+    def _closed_form(self) -> ClosedFormIk | None:
+        if not self.profile.ik_solver:
+            return None
+        try:
+            return ClosedFormIk(self.model, self.profile.ik_solver, self.redundant, self.flange, (self.lower[3], self.upper[3]))
+        except LayoutError as e:
+            raise ModelError(f"{self.profile.source}: [ik] solver: {e}") from None
 
     def _reach_sphere(self) -> tuple[np.ndarray, float]:
         """The first joint's origin (it does not move) and the longest the chain from there to
@@ -162,19 +198,52 @@ class ArmKinematics:
         """The control point's pose in the robot frame (mm)."""
         return to_hgmatrix(to_se3(base) * self.flange_placement(joints_deg) * to_se3(tool))
 
+    def control_point_positions(self, joints_rows_deg: np.ndarray, base: HgMatrix, tool: HgMatrix) -> np.ndarray:
+        """The control point's position (mm, robot frame) for each row of joint angles, all
+        rows at once (batch_fk; Pinocchio row by row for a model that is not a plain chain)."""
+        b, t = to_se3(base), to_se3(tool)
+        q = np.zeros((len(joints_rows_deg), self.model.nq))
+        q[:, self.index] = np.radians(joints_rows_deg)
+        if self._chain is not None:
+            points = self._chain.points(q, t.translation)
+        else:
+            points = np.empty((len(q), 3))
+            for i, row in enumerate(q):
+                pin.framesForwardKinematics(self.model, self.data, row)
+                m = self.data.oMf[self.flange]
+                points[i] = m.rotation @ t.translation + m.translation
+        return (points @ b.rotation.T + b.translation) * 1000.0
+
     def pose(self, joints_deg, base: HgMatrix, tool: HgMatrix) -> CarPosWithElbow:
         """The feedback pose: control point, the redundant joint's angle, and the structFlag bits."""
         elbow = float(joints_deg[self.redundant]) if self.redundant is not None else 0.0
         return CarPosWithElbow(self.control_point(joints_deg, base, tool), elbow, self.struct_flag(joints_deg))
 
     def struct_flag(self, joints_deg) -> int:
+        signs = self.closed_form.signs(np.radians(joints_deg)) if self._branch_bits else None
+        return self._flag(signs, joints_deg)
+
+    def _flag(self, signs, joints_deg) -> int:
+        """The structFlag of a configuration whose closed-form branch signs are known."""
         flag = 0
+        for mask, branch in self._branch_bits:
+            if signs[branch] != self._start_signs[branch]:
+                flag |= mask
+        if self._only_branch_bits:
+            return flag
         for bit in self.struct_bits:
-            if self._bit_is_set(bit, joints_deg):
+            if bit.branch not in BRANCHES and self._bit_is_set(bit, joints_deg):
                 flag |= 1 << bit.bit
         return flag
 
+    def _held_determinant(self, q: np.ndarray) -> float:
+        """det of the Jacobian of the joints IK moves (the redundant joint held)."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
+        return float(np.linalg.det(J))
+
     def _bit_is_set(self, bit: StructFlagBit, joints_deg) -> bool:
+        if bit.branch:  # "jacobian": the closed form's branches are counted in _flag
+            return (self._held_determinant(self._q(joints_deg)) > 0.0) != self._start_determinant
         if bit.wrist_frame:
             # Shoulder: the wrist centre behind the plane of J1's axis and its heading.
             q = self._q(joints_deg)
@@ -232,20 +301,99 @@ class ArmKinematics:
                                 f"elbow {format_number(elbow)} is outside J{self.redundant + 1}'s range {format_number(j.lower)}..{format_number(j.upper)}")
             held = math.radians(elbow)
             start[self.index[self.redundant]] = held
-        # structFlag 0: the branch of the start; a Cartesian move never flips a branch unless asked.
-        wanted = (target.structFlag or self.struct_flag(start_deg)) if self.struct_bits else None
+        # structFlag 0: the branch of the start (its turn bits preferred, not required); a
+        # Cartesian move never flips a branch unless asked.
+        wanted = self._wanted(target.structFlag, start_deg) if self.struct_bits else None
+        if self.closed_form is not None:
+            found = self._solve_with_closed_form(flange_target, held, start, wanted)
+            if found is not None:
+                return IkResult(self._joints(found), 0.0, 0.0)
+            # No solution: the numerical search below says how near it gets (and catches a root
+            # the closed form lost to rounding at the edge of the reach).
+        q, best, reason = self._search(start, flange_target, held, wanted, SEED_TRIES)
+        if q is not None:
+            return IkResult(self._joints(q), 0.0, 0.0)
+        return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _solve_with_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
+        """The solution with every bit of the flag if there is one, else (labels being only
+        preferred) the one found from the start on its branch; None when neither is found."""
+        if wanted is None or wanted.mask == -1:  # every bit required
+            return self._solve_closed_form(target, held, start, wanted)
+        exact = _Wanted(wanted.preferred, -1, wanted.preferred)
+        nearest = None
+        if self.closed_form.sweeps:  # slow: first the solution nearest the start
+            q, _, _ = self._solve_from(start, target, held, START_ITERATIONS)
+            if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
+                if wanted.nearest or self.struct_flag(self._joints(q)) == wanted.preferred:
+                    return q
+                nearest = q
+        found = self._solve_closed_form(target, held, start, exact)
+        if found is None:  # a branch's stretch too short for the search to see: a few seeds
+            found, _, _ = self._search(start, target, held, exact, EXACT_SEED_TRIES)
+        return found if found is not None else nearest  # None: the numerical search takes over
+
+    def _search(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
+        """Levenberg-Marquardt from the start and from up to `tries` stored seeds on the wanted
+        branch: (q or None, the best errors (m, rad), why none fits)."""
         best = (math.inf, math.inf)
         reason = ""
-        for seed, budget in self._seed_order(start, flange_target, held, wanted):
-            q, pos_err, rot_err = self._solve_from(seed, flange_target, held, budget)
+        for seed, budget in self._seed_order(start, target, held, wanted, tries):
+            q, pos_err, rot_err = self._solve_from(seed, target, held, budget)
             if q is None:
                 best = min(best, (pos_err, rot_err))
                 continue
-            if wanted is not None and self.struct_flag(self._joints(q)) != wanted:
-                reason = f"no solution on the branch structFlag={wanted} was found"
+            if wanted is not None and not wanted.fits(self.struct_flag(self._joints(q))):
+                reason = f"no solution on the branch structFlag={wanted.value} was found"
                 continue
-            return IkResult(self._joints(q), 0.0, 0.0)
-        return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+            return q, best, reason
+        return None, best, reason
+
+    def _wanted(self, flag: int, start_deg) -> _Wanted:
+        """What a structFlag asks for: its branch bits required, its label bits (which name
+        no branch) preferred, not required; 0: the start's branch, nearest the start first."""
+        given = flag or self.struct_flag(start_deg)
+        return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
+
+    def _wanted_signs(self, wanted: _Wanted | None) -> list:
+        """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
+        signs: list = [None, None, None]
+        if wanted is not None:
+            for mask, branch in self._branch_bits:
+                signs[branch] = -self._start_signs[branch] if wanted.preferred & mask else self._start_signs[branch]
+        return signs
+
+    def _solve_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
+        """The closed-form solution on the wanted branch within the joint limits (nearest the
+        start if the profile's bits leave several), polished if the model needs it; else None."""
+        found = self._closed_form_on(target, held, start, wanted, self._wanted_signs(wanted))
+        if found is None and wanted is not None and self.closed_form.sweeps and self.label_mask & ~wanted.mask:
+            found = self._closed_form_on(target, held, start, wanted, (None, None, None))  # labels are only preferred
+        return found
+
+    def _closed_form_on(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None, signs_wanted):
+        candidates = []
+        for q, signs in self.closed_form.solve(target, held, signs_wanted):
+            q = _into_limits(q, self.lower, self.upper)
+            if q is None:
+                continue
+            flag = self._flag(signs, np.degrees(q)) if wanted is not None else 0
+            if wanted is not None and not wanted.fits(flag):
+                continue  # (the closed form gave only the wanted branches; other bits are checked here)
+            labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
+            rank = (labels_differ, float(np.abs(q - start[self.index]).max()))
+            candidates.append((rank, q))
+        for _, best in sorted(candidates, key=lambda c: c[0]):
+            q = np.zeros(self.model.nq)
+            q[self.index] = best
+            pin.framesForwardKinematics(self.model, self.data, q)
+            err = pin.log6(self.data.oMf[self.flange].actInv(target)).vector
+            if float(err[:3] @ err[:3]) >= POSITION_TOLERANCE**2 or float(err[3:] @ err[3:]) >= ROTATION_TOLERANCE**2:
+                q, _, _ = self._solve_from(q, target, held, START_ITERATIONS)  # a searched root, or the model's rounding
+                if q is None or not (wanted is None or wanted.fits(self.struct_flag(self._joints(q)))):
+                    continue  # polished onto the other side of a branch's edge
+            return q
+        return None
 
     def track(self, target: CarPosWithElbow, previous_deg, base: HgMatrix, tool: HgMatrix) -> tuple[float, ...] | None:
         """The joints for a pose a small step from the previous one, solved from there only
@@ -259,18 +407,18 @@ class ArmKinematics:
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
 
-    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: int | None):
+    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle."""
-        if wanted is None or self.struct_flag(self._joints(start)) == wanted:
+        if wanted is None or wanted.fits(self.struct_flag(self._joints(start))):
             yield start, START_ITERATIONS
         seeds = self._seed_table(held)
         distance = np.linalg.norm(seeds.positions - target.translation, axis=1)
         cos_angle = (np.einsum("ij,kij->k", target.rotation, seeds.rotations) - 1.0) / 2.0
         distance += ROTATION_WEIGHT * np.arccos(np.clip(cos_angle, -1.0, 1.0))
         if wanted is not None:
-            distance[seeds.flags != wanted] = np.inf
-        for i in np.argsort(distance)[:SEED_TRIES]:
+            distance[(seeds.flags & wanted.mask) != wanted.value] = np.inf
+        for i in np.argsort(distance)[:tries]:
             if not math.isfinite(distance[i]):
                 break
             seed = seeds.configurations[i].copy()
@@ -359,6 +507,36 @@ class ArmKinematics:
                     break
                 pin.framesForwardKinematics(model, data, q)
         return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+
+
+def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    """The angles (radians, from the closed form in -pi..pi) moved by whole turns into the
+    joint limits; None when a joint cannot be."""
+    q = q.copy()
+    for i, (lo, hi) in enumerate(zip(lower, upper)):
+        v = q[i]
+        if v < lo - 1e-9:
+            v += 2 * math.pi
+        elif v > hi + 1e-9:
+            v -= 2 * math.pi
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            return None
+        q[i] = min(max(v, lo), hi)
+    return q
+
+
+@dataclass(frozen=True)
+class _Wanted:
+    """The structFlag IK looks for: flag & mask must be value; preferred is the whole flag
+    it takes first when several solutions fit."""
+
+    value: int
+    mask: int
+    preferred: int
+    nearest: bool = False  # structFlag 0: the solution nearest the start on the branch comes first
+
+    def fits(self, flag: int) -> bool:
+        return flag & self.mask == self.value
 
 
 @dataclass(frozen=True)
