@@ -122,7 +122,7 @@ def wait_for(condition, what: str) -> None:
 
 def start_a_long_move(tmp_path, path: str) -> subprocess.Popen:
     program = tmp_path / "long.mci"
-    program.write_text("servoON\nsetSpeedJoint 5\nmovePTPJointRel [90, 0, 0, 0, 0, 0, 0]\nsync\n")
+    program.write_text("servoON\nsetSpeedJoint 30\nmovePTPJointRel [150, 0, 0, 0, 0, 0, 0]\nsync\n")
     env = dict(os.environ, PYTHONPATH=ROOT)
     return subprocess.Popen([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot",
                              slow_profile(tmp_path), "--port", path, str(program)],
@@ -130,48 +130,44 @@ def start_a_long_move(tmp_path, path: str) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-def moving(servos) -> bool:
-    servos.update()
-    return servos[2].torque and len(set(goals_of(servos, 2))) > 3
+def at_speed(servos) -> bool:
+    """J1's goals step by 3 counts or more a cycle (about 50 degrees/s)."""
+    goals = goals_of(servos, 2)
+    return len(goals) > 2 and abs(goals[-1] - goals[-2]) >= 3
+
+
+def killed_during_a_move(tmp_path, kill) -> servo_bus.ServoBus:
+    """The simulated CRANE-X7 after `mci` was killed by kill(pid) while J1 moved at speed and the
+    servos' Bus Watchdog then stopped them."""
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
+        process = start_a_long_move(tmp_path, served.path)
+        try:
+            wait_for(lambda: at_speed(servos), "the move")
+        finally:
+            kill(process.pid)
+            process.wait()
+
+        def tripped() -> bool:
+            servos.update()
+            return all(servos[i].watchdog_tripped for i in range(2, 10))
+
+        wait_for(tripped, "the Bus Watchdog's stop")
+    return servos
 
 
 def test_killed_with_sigkill_mci_leaves_the_servos_to_their_bus_watchdog(tmp_path):
-    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
-    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
-        process = start_a_long_move(tmp_path, served.path)
-        try:
-            wait_for(lambda: moving(servos), "the move")
-        finally:
-            os.killpg(process.pid, signal.SIGKILL)  # mci and its control loop, with no chance to clean up
-            process.wait()
-
-        def tripped() -> bool:
-            servos.update()
-            return all(servos[i].watchdog_tripped for i in range(2, 10))
-
-        wait_for(tripped, "the Bus Watchdog's stop")
-    assert all(servos[i].velocity == 0.0 for i in range(2, 10))  # they stopped
+    # mci and its control loop, with no chance to clean up
+    servos = killed_during_a_move(tmp_path, lambda pid: os.killpg(pid, signal.SIGKILL))
+    assert all(servos[i].velocity == 0.0 for i in range(2, 10))  # they stopped by themselves
 
 
 def test_when_mci_alone_is_killed_its_control_loop_brakes_the_arm_then_the_watchdog_holds_it(tmp_path):
-    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
-    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
-        process = start_a_long_move(tmp_path, served.path)
-        try:
-            wait_for(lambda: moving(servos), "the move")
-        finally:
-            os.kill(process.pid, signal.SIGKILL)  # the interpreter's process only: the loop sees it go
-            process.wait()
-        at_kill = len(goals_of(servos, 2))
-
-        def tripped() -> bool:
-            servos.update()
-            return all(servos[i].watchdog_tripped for i in range(2, 10))
-
-        wait_for(tripped, "the Bus Watchdog's stop")
+    # the interpreter's process only: the control loop sees it go
+    servos = killed_during_a_move(tmp_path, lambda pid: os.kill(pid, signal.SIGKILL))
     goals = goals_of(servos, 2)
-    assert len(goals) > at_kill  # the loop went on after its parent died, braking
-    assert abs(servos[2].position - goals[-1]) <= 2  # and the arm was at its last goal, at rest, when it ended
+    assert abs(goals[-1] - goals[-2]) <= 1  # the goals came to rest: braked on the path, not cut off at speed
+    assert all(servos[i].velocity == 0.0 for i in range(2, 10))
 
 
 def test_a_motion_goes_on_while_the_repl_sits_at_its_prompt(tmp_path):
