@@ -32,6 +32,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from mciscript.planner.batch_fk import revolute_axis
 from mciscript.profile import IK_BRANCHES as BRANCHES
 from mciscript.profile import IK_SOLVERS as SOLVERS
 
@@ -469,13 +470,8 @@ def _joint_axes(model: pin.Model) -> list[np.ndarray]:
     data = model.createData()
     axes = []
     for i in range(1, 8):
-        q = np.zeros(model.nq)
-        pin.forwardKinematics(model, data, q)
-        before = data.oMi[i].rotation.copy()
-        q[i - 1] = 0.5
-        pin.forwardKinematics(model, data, q)
-        w = pin.log3(before.T @ data.oMi[i].rotation)
-        if abs(np.linalg.norm(w) - 0.5) > 1e-9:
+        axis = revolute_axis(model, data, i)
+        if axis is None:
             raise LayoutError(f"J{i} is not a revolute joint")
-        axes.append(w / 0.5)
+        axes.append(axis)
     return axes

@@ -47,6 +47,20 @@ def _turns(axis, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * K2
 
 
+def revolute_axis(model: pin.Model, data: pin.Data, i: int) -> np.ndarray | None:
+    """Joint i's axis in its own frame, read from the model's motion (any revolute type); None
+    when the joint does not turn (a prismatic one)."""
+    q = np.zeros(model.nq)
+    pin.forwardKinematics(model, data, q)
+    before = data.oMi[i].rotation.copy()
+    q[model.joints[i].idx_q] = 0.5
+    pin.forwardKinematics(model, data, q)
+    w = pin.log3(before.T @ data.oMi[i].rotation)
+    if abs(np.linalg.norm(w) - 0.5) > 1e-9:
+        return None
+    return w / 0.5
+
+
 def chain_fk(model: pin.Model, flange: int) -> ChainFk | None:
     """A ChainFk when the model's joints are one chain of revolute joints in q order, else None."""
     n = model.njoints - 1
@@ -58,15 +72,9 @@ def chain_fk(model: pin.Model, flange: int) -> ChainFk | None:
     data = model.createData()
     placements, axes = [], []
     for i in range(1, n + 1):
-        q = np.zeros(n)
-        pin.forwardKinematics(model, data, q)
-        before = data.oMi[i].rotation.copy()
-        q[i - 1] = 0.5
-        pin.forwardKinematics(model, data, q)
-        w = pin.log3(before.T @ data.oMi[i].rotation)
-        if abs(np.linalg.norm(w) - 0.5) > 1e-9:
-            return None  # not a revolute joint (a prismatic one does not turn)
-        a = w / 0.5
+        a = revolute_axis(model, data, i)
+        if a is None:
+            return None
         K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
         placement = model.jointPlacements[i]
         placements.append((placement.rotation.copy(), placement.translation.copy()))
