@@ -18,16 +18,23 @@ mciscript.cli.main as `mci check FILE` and
 `mci run --backend kinematic --step-budget N --time-limit T FILE`. The property: each exits
 0, or 1 or 3 with a located error ("FILE:LINE:COL: error:" or
 "FILE:LINE: error:") on stderr; never 70 (internal error), another exit code,
-a Python traceback, or a hang (more than --timeout seconds of wall time, found
-by a SIGALRM timer). `mci check` and `mci run` must also agree on whether the
-program has static errors. The step budget bounds loops and calls, the time
-limit (300 simulated seconds by default) the motions and waits. A run whose
-time goes into long simulated `wait`s and `sync`s (about 1.4 s of wall time per
-1000 s) is not a hang: it is let go on up to --slow-limit seconds and counted
-as slow.
+a Python traceback, a hang or a run too slow. `mci check` and `mci run` must
+also agree on whether the program has static errors. The step budget bounds
+loops and calls, the time limit (300 simulated seconds by default) the motions
+and waits.
+
+Hangs are found without the wall clock, so that a loaded machine finds the
+same ones as an idle one: a CPU-time timer (ITIMER_PROF) ticks every --timeout
+seconds of this process's CPU time, and a command that made no progress since
+the last tick (no step of the interpreter, no simulated time passing) is a
+hang. A command that does progress (long simulated `wait`s and `sync`s take
+about 1.4 ms of CPU time per simulated second) is counted as slow and goes on,
+up to --slow-limit seconds of CPU time; past that it is "too slow". A wall-clock
+timer of --wall-limit seconds (30 minutes) is only a safety net for a run that
+blocks without using the CPU.
 
 Usage:
-    python bench/fuzz.py --inputs N --seed S [--kind grammar|mutation|bytes|all] [--out DIR]
+    python bench/fuzz.py --inputs N --seed S [--kind grammar|mutation|bytes|all] [--out DIR] [--jobs J]
     python bench/fuzz.py --replay grammar:123 --seed S     # one input again, with its output
     python bench/fuzz.py --minimize FILE                   # shrink a failing input, keeping its failure
 
@@ -47,10 +54,12 @@ fails with MemoryError in this process instead of waking the OOM killer.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import contextlib
 import functools
 import io
 import json
+import multiprocessing
 import os
 import random
 import re
@@ -71,6 +80,7 @@ if str(ROOT) not in sys.path:
 from mciscript import cli  # noqa: E402
 from mciscript.builtins import BUILTINS, CONSTANTS  # noqa: E402
 from mciscript.commands import COMMANDS  # noqa: E402
+from mciscript.interpreter import Interpreter  # noqa: E402
 from mciscript.lexer import KEYWORDS, tokenize  # noqa: E402
 from mciscript.source import Source  # noqa: E402
 from mciscript.values import ALL_FIELD_NAMES, WITH_FIELD_NAMES  # noqa: E402
@@ -912,17 +922,48 @@ def bytes_input(rng: random.Random, seeds: list[Seed] | None = None) -> tuple[st
 LOCATED = re.compile(r"^.+?:\d+(?::\d+)?: error: ", re.M)
 TRACEBACK = re.compile(r"^Traceback \(most recent call last\):", re.M)
 INTERNAL = re.compile(r"^internal error: ", re.M)
-WAIT_FUNCTIONS = frozenset({"wait", "sync"})
 INTERPRETER_FILE = os.path.join("mciscript", "interpreter.py")
 
 
 class FuzzTimeout(BaseException):
-    """Raised by the SIGALRM handler: the input ran past its time (not an Exception, so mci passes it on)."""
+    """Raised by the timer's handler: the input stopped progressing, or ran too long
+    (not an Exception, so mci passes it on)."""
 
-    def __init__(self, where: str, slow: bool):
+    def __init__(self, where: str, kind: str, why: str):
         super().__init__(where)
         self.where = where
-        self.slow = slow  # the time went into simulated waits: slow, not stuck
+        self.kind = kind  # "hang", "too slow" or "blocked"
+        self.why = why
+
+
+class _ProgressWatch:
+    """Decides, at each tick of a CPU-time timer, whether a command is stuck.
+
+    A tick comes every `timeout` seconds of this process's CPU time. The command is
+    stuck ("hang") when the program made no progress since the previous tick: the
+    interpreter counted no step and the simulated clock did not move (or there is no
+    interpreter yet: the checker, the parser, the set-up). A command that does make
+    progress is slow, not stuck, and goes on, but only up to `slow_limit` seconds of CPU
+    time ("too slow"): the step budget and the time limit bound every program, so a run
+    that needs more is a defect. CPU time, steps and simulated time do not depend on what
+    else the machine is doing, so neither does the verdict.
+    """
+
+    def __init__(self, progress, slow_limit: float):
+        self.progress = progress
+        self.slow_limit = slow_limit
+        self.last = None
+        self.slow = False
+
+    def tick(self, cpu_seconds: float) -> tuple[str, str] | None:
+        now = self.progress()
+        moved, self.last = now is not None and now != self.last, now
+        if not moved:
+            return "hang", "no step and no simulated time passed in a tick of the CPU-time timer"
+        if cpu_seconds >= self.slow_limit:
+            return "too slow", f"still running after {self.slow_limit:g} s of CPU time (--slow-limit)"
+        self.slow = True
+        return None
 
 
 class _Sink(io.TextIOBase):
@@ -946,8 +987,9 @@ class Result:
     stderr: str
     seconds: float
     exception: BaseException | None = None
-    slow: bool = False  # the timeout was passed in simulated waits and let go on
+    slow: bool = False  # ran past a tick of the timer, making progress, and was let go on
     warnings: tuple[str, ...] = ()  # Python warnings raised during the run (a user would see them on stderr)
+    cpu_seconds: float = 0.0
 
 
 @dataclass
@@ -955,7 +997,7 @@ class Outcome:
     key: str | None  # the failure's group, None when the input passed
     detail: str = ""
     results: list[Result] = field(default_factory=list)
-    slow: bool = False  # more than the timeout, all of it in simulated waits (not a failure)
+    slow: bool = False  # ran past --timeout seconds of CPU time, making progress (not a failure)
     seconds: float = 0.0
 
 
@@ -1028,19 +1070,25 @@ def memory_limit(megabytes: int | None):
 
 
 DEFAULT_TIME_LIMIT = 300.0  # simulated seconds of a run: a few seconds of wall time on the kinematic backend
+DEFAULT_TIMEOUT = 5.0  # CPU seconds without a step or simulated time passing: a hang
+DEFAULT_SLOW_LIMIT = 60.0  # CPU seconds of a command that keeps progressing: too slow
+DEFAULT_WALL_LIMIT = 1800.0  # wall seconds: a run blocked without using the CPU (a safety net, not a measure)
 
 
 class Harness:
     """Runs one input through `mci check` and `mci run --backend kinematic` in this process."""
 
-    def __init__(self, workdir: str, step_budget: int = 1000, timeout: float = 5.0, slow_limit: float = 60.0,
-                 cache: bool = True, time_limit: float | None = DEFAULT_TIME_LIMIT):
+    def __init__(self, workdir: str, step_budget: int = 1000, timeout: float = DEFAULT_TIMEOUT,
+                 slow_limit: float = DEFAULT_SLOW_LIMIT, cache: bool = True, time_limit: float | None = DEFAULT_TIME_LIMIT,
+                 wall_limit: float = DEFAULT_WALL_LIMIT):
         self.workdir = workdir
         self.step_budget = step_budget
         self.time_limit = time_limit
-        self.timeout = timeout
-        self.slow_limit = slow_limit
+        self.timeout = timeout  # CPU seconds between two looks at the program's progress
+        self.slow_limit = slow_limit  # CPU seconds a command may take while it progresses
+        self.wall_limit = wall_limit  # wall seconds: only a safety net for a run blocked off the CPU (0: none)
         self.exception: BaseException | None = None
+        self.interpreter = None  # the interpreter of the command running now, for its progress
         for name, text in HELPER_FILES.items():
             path = os.path.join(workdir, name)
             os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -1050,6 +1098,7 @@ class Harness:
             shutil.copy(helper, os.path.join(workdir, helper.name))
         self._patches = []
         self._patch(cli, "_COMMANDS", {name: self._recording(fn) for name, fn in cli._COMMANDS.items()})
+        self._patch(Interpreter, "__init__", self._watched(Interpreter.__init__))
         if cache:
             import mciscript.profile as profile_module
 
@@ -1070,6 +1119,16 @@ class Harness:
 
     def __exit__(self, *exc):
         self.close()
+
+    def _watched(self, init):
+        """Interpreter.__init__, keeping the new interpreter for the progress watch."""
+
+        @functools.wraps(init)
+        def __init__(interpreter, *args, **kwargs):
+            init(interpreter, *args, **kwargs)
+            self.interpreter = interpreter
+
+        return __init__
 
     def _recording(self, fn):
         """A command of `mci` that keeps the exception it raised (main() turns it into exit 70)."""
@@ -1103,32 +1162,25 @@ class Harness:
 
     def _main(self, argv: list[str]) -> Result:
         self.exception = None
-        started = time.perf_counter()
-        state = {"wait_frame": None, "wait_since": 0.0, "slow": False}
+        self.interpreter = None
+        started, cpu_started = time.perf_counter(), time.process_time()
+        watch = _ProgressWatch(self._progress, self.slow_limit)
 
-        def on_alarm(signum, frame):
-            now = time.perf_counter()
-            where = _frame_where(frame)
-            f, waiting = frame, None
-            while f is not None:
-                if f.f_code.co_name in WAIT_FUNCTIONS and f.f_code.co_filename.endswith(INTERPRETER_FILE):
-                    waiting = f
-                    break
-                f = f.f_back
-            if waiting is not None and now - started < self.slow_limit:
-                if state["wait_frame"] is not waiting:
-                    state["wait_frame"], state["wait_since"] = waiting, now
-                if now - state["wait_since"] < 6 * self.timeout:  # one wait of at most 3600 s takes a few seconds
-                    state["slow"] = True
-                    signal.setitimer(signal.ITIMER_REAL, self.timeout)
-                    return
-            signal.setitimer(signal.ITIMER_REAL, self.timeout)  # again, should the clean-up itself hang
-            raise FuzzTimeout(f"{_hang_where(frame)} (innermost: {where})", slow=waiting is not None and now - state["wait_since"] < 6 * self.timeout)
+        def on_timer(signum, frame):
+            if signum == signal.SIGALRM:  # the wall-clock safety net: stuck without using the CPU
+                signal.setitimer(signal.ITIMER_REAL, self.wall_limit)  # again, should the clean-up itself hang
+                raise FuzzTimeout(f"{_hang_where(frame)} (innermost: {_frame_where(frame)})", "blocked",
+                                  f"no end after {self.wall_limit:.0f} s of wall time, {time.process_time() - cpu_started:.1f} s of CPU time")
+            verdict = watch.tick(time.process_time() - cpu_started)
+            if verdict is not None:
+                raise FuzzTimeout(f"{_hang_where(frame)} (innermost: {_frame_where(frame)})", *verdict)
 
-        previous = signal.signal(signal.SIGALRM, on_alarm)
+        previous = {sig: signal.signal(sig, on_timer) for sig in (signal.SIGPROF, signal.SIGALRM)}
         stdout, stderr = _Sink(), io.StringIO()
         code, exception, caught = None, None, []
-        signal.setitimer(signal.ITIMER_REAL, self.timeout)
+        signal.setitimer(signal.ITIMER_PROF, self.timeout, self.timeout)
+        if self.wall_limit:
+            signal.setitimer(signal.ITIMER_REAL, self.wall_limit)
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
@@ -1136,25 +1188,36 @@ class Harness:
         except BaseException as e:  # FuzzTimeout, or anything main() let out
             exception = e
         finally:
+            signal.setitimer(signal.ITIMER_PROF, 0)
             signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         shown = tuple(f"{w.category.__name__}: {w.message} ({os.path.basename(w.filename)}:{w.lineno})" for w in caught)
         if exception is None and code == cli.EXIT_INTERNAL:
             exception = self.exception
         if isinstance(exception, KeyboardInterrupt):
             raise exception
-        return Result(argv[0], code, stderr.getvalue(), time.perf_counter() - started, exception, state["slow"], shown)
+        return Result(argv[0], code, stderr.getvalue(), time.perf_counter() - started, exception, watch.slow, shown,
+                      time.process_time() - cpu_started)
+
+    def _progress(self) -> tuple[int, float] | None:
+        """The program's own progress: the interpreter's steps and the controller's simulated time."""
+        interpreter = self.interpreter
+        if interpreter is None:
+            return None
+        try:
+            return interpreter.steps, interpreter.controller.now
+        except Exception:  # a half-built interpreter
+            return None
 
     def judge(self, results: list[Result]) -> Outcome:
         outcome = Outcome(None, results=results, slow=any(r.slow for r in results))
         for r in results:
             e = r.exception
             if isinstance(e, FuzzTimeout):
-                if e.slow:
-                    outcome.slow = True
-                    continue
-                outcome.key = f"hang in {r.command}: {e.where.split(' ')[0]}"
-                outcome.detail = f"mci {r.command} ran for {r.seconds:.1f} s; stopped in {e.where}"
+                outcome.key = f"{e.kind} in {r.command}: {e.where.split(' ')[0]}"
+                outcome.detail = (f"mci {r.command} ran for {r.cpu_seconds:.1f} s of CPU time ({r.seconds:.1f} s of wall time): "
+                                  f"{e.why}; stopped in {e.where}")
                 return outcome
             if e is not None and (r.code is None or r.code == cli.EXIT_INTERNAL):
                 outcome.key = f"{type(e).__name__} in {_innermost_frame(e.__traceback__)}"
@@ -1183,7 +1246,7 @@ class Harness:
                 outcome.detail = r.stderr[-2000:]
                 return outcome
         check, run = results
-        if check.code is not None and run.code is not None and not outcome.slow and (check.code == 3) != (run.code == 3):
+        if check.code is not None and run.code is not None and (check.code == 3) != (run.code == 3):
             outcome.key = f"check exit {check.code} but run exit {run.code}"
             outcome.detail = f"check:\n{check.stderr[-1000:]}\nrun:\n{run.stderr[-1000:]}"
         return outcome
@@ -1264,14 +1327,19 @@ class Summary:
         }
 
 
-CATEGORIES = ("internal error", "hang", "flaky hang", "wrong exit or message")
+CATEGORIES = ("internal error", "hang", "too slow", "flaky hang", "wrong exit or message")
+TIMER_VERDICTS = ("hang", "blocked", "too slow")  # the keys the timers give (see _ProgressWatch)
 
 
 def category(key: str) -> str:
-    """What kind of failure a key is: an exception or exit 70, a hang, or a wrong exit code or message."""
-    if key.startswith("hang"):
+    """What kind of failure a key is: an exception or exit 70, a hang (stuck on or off the CPU),
+    too slow (progressing past --slow-limit), a timer verdict that did not come back when the
+    input ran again, or a wrong exit code or message."""
+    if key.startswith(("hang", "blocked")):
         return "hang"
-    if key.startswith("flaky hang"):
+    if key.startswith("too slow"):
+        return "too slow"
+    if key.startswith("flaky "):
         return "flaky hang"
     if key.startswith(("exit ", "unlocated error", "check exit")):
         return "wrong exit or message"
@@ -1284,9 +1352,9 @@ def _slug(key: str) -> str:
 
 def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harness | None = None,
          start: int = 0, keep: int = 20, progress: float = 0.0, memory_mb: int | None = 2048,
-         step_budget: int = 1000, timeout: float = 5.0, slow_limit: float = 60.0, cache: bool = True,
-         log=sys.stderr, source: str = "", max_seconds: float | None = None,
-         time_limit: float | None = DEFAULT_TIME_LIMIT) -> Summary:
+         step_budget: int = 1000, timeout: float = DEFAULT_TIMEOUT, slow_limit: float = DEFAULT_SLOW_LIMIT,
+         cache: bool = True, log=sys.stderr, source: str = "", max_seconds: float | None = None,
+         time_limit: float | None = DEFAULT_TIME_LIMIT, wall_limit: float = DEFAULT_WALL_LIMIT) -> Summary:
     """Run n inputs (taking the kinds in turn) from index `start`; failing inputs go to `out`."""
     inputs = Inputs(seed)
     summary = Summary(seed, source=source)
@@ -1294,7 +1362,7 @@ def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harnes
     if harness is None:
         own_work = tempfile.mkdtemp(prefix="mci-fuzz-")
         harness = Harness(own_work, step_budget=step_budget, timeout=timeout, slow_limit=slow_limit, cache=cache,
-                          time_limit=time_limit)
+                          time_limit=time_limit, wall_limit=wall_limit)
     if out:
         os.makedirs(out, exist_ok=True)
     started = last_report = time.perf_counter()
@@ -1308,8 +1376,8 @@ def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harnes
                 index = start + i // len(kinds)
                 name, data = inputs.make(kind, index)
                 outcome = harness.run(name, data)
-                if outcome.key is not None and outcome.key.startswith("hang"):
-                    again = harness.run(name, data)  # a loaded machine can stall a run: is it the input?
+                if outcome.key is not None and outcome.key.startswith(TIMER_VERDICTS):
+                    again = harness.run(name, data)  # CPU time and progress are deterministic: this should agree
                     if again.key is None:
                         outcome.key = "flaky " + outcome.key + " (passed when run again)"
                 summary.tried[kind] += 1
@@ -1350,6 +1418,73 @@ def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harnes
         if out:
             _write_summary(out, summary)
     return summary
+
+
+def fuzz_in_processes(jobs: int, n: int, seed: int, kinds=KINDS, out: str | None = None, start: int = 0,
+                      source: str = "", **options) -> Summary:
+    """The inputs of fuzz(n, seed, kinds, start=start), shared by `jobs` processes, in one summary.
+
+    Each process takes a slice of consecutive indices of every kind (a multiple of
+    len(kinds) inputs), so the inputs tried are the same as in a single process; each
+    writes its failing inputs and its summary.json under OUT/job-J, the merged summary
+    goes to OUT/summary.json."""
+    share = -(-n // (jobs * len(kinds))) * len(kinds)
+    slices = [(j, min(share, n - j * share), start + j * share // len(kinds)) for j in range(jobs) if n > j * share]
+    started = time.perf_counter()
+    context = multiprocessing.get_context("fork")
+    with concurrent.futures.ProcessPoolExecutor(len(slices), mp_context=context) as pool:
+        futures = [pool.submit(_fuzz_job, f"job {j}: ", count, seed, kinds, out=out and os.path.join(out, f"job-{j}"),
+                               start=first, source=source, **options)
+                   for j, count, first in slices]
+        parts = [f.result() for f in futures]
+    summary = merge_summaries(parts, seed, source)
+    summary.wall = time.perf_counter() - started
+    if out:
+        _write_summary(out, summary)
+    return summary
+
+
+def _fuzz_job(label: str, *args, **kwargs) -> Summary:
+    """One process's share of a campaign, its log lines labelled."""
+    return fuzz(*args, log=_Labelled(sys.stderr, label), **kwargs)
+
+
+def merge_summaries(parts: list[Summary], seed: int, source: str) -> Summary:
+    """One summary of campaigns over separate inputs (wall time: the caller's)."""
+    merged = Summary(seed, source=source)
+    for part in parts:
+        for k in KINDS:
+            merged.tried[k] += part.tried[k]
+            merged.seconds[k] += part.seconds[k]
+        for command, bucket in part.exits.items():
+            for label, count in bucket.items():
+                merged.exits[command][label] = merged.exits[command].get(label, 0) + count
+        merged.slow.extend(part.slow)
+        for key, f in part.failures.items():
+            into = merged.failures.setdefault(key, Failure(key, first=f.first, detail=f.detail))
+            into.count += f.count
+            into.shortest = min(into.shortest, f.shortest)
+            into.first = into.first or f.first
+    return merged
+
+
+class _Labelled(io.TextIOBase):
+    """A log that starts each line with a label (which process of a campaign wrote it)."""
+
+    def __init__(self, log, label: str):
+        self.log, self.label, self.at_line_start = log, label, True
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, s: str) -> int:
+        for piece in s.splitlines(keepends=True):
+            self.log.write((self.label if self.at_line_start else "") + piece)
+            self.at_line_start = piece.endswith("\n")
+        return len(s)
+
+    def flush(self) -> None:
+        self.log.flush()
 
 
 def _write_summary(out: str, summary: Summary) -> None:
@@ -1399,7 +1534,7 @@ def print_summary(summary: Summary, out: str | None, file=sys.stdout) -> None:
             p(f"  {k:9s} {summary.tried[k] / max(summary.seconds[k], 1e-9):8.1f} inputs/s of its own time")
     for command, bucket in summary.exits.items():
         p(f"mci {command} exits: " + ", ".join(f"{k}: {v}" for k, v in sorted(bucket.items())))
-    p(f"slow inputs (past the timeout in simulated waits, completed): {len(summary.slow)}"
+    p(f"slow inputs (past --timeout of CPU time, still progressing, completed): {len(summary.slow)}"
       + (f" ({', '.join(summary.slow[:5])}{', ...' if len(summary.slow) > 5 else ''})" if summary.slow else ""))
     p(f"distinct failures: {len(summary.failures)}; failing inputs: {summary.failing_inputs}")
     categories = summary.by_category()
@@ -1417,12 +1552,13 @@ def print_summary(summary: Summary, out: str | None, file=sys.stdout) -> None:
 
 
 def minimize(harness: Harness, name: str, data: bytes, key: str | None = None, budget: float = 120.0) -> bytes:
-    """Delta debugging over lines, then tokens of characters: the shortest input with the same failure key."""
+    """Delta debugging over lines, then tokens of characters: the shortest input with the same failure key
+    (within `budget` seconds of CPU time)."""
     if key is None:
         key = harness.run(name, data).key
         if key is None:
             raise SystemExit("the input does not fail")
-    deadline = time.perf_counter() + budget
+    deadline = time.process_time() + budget
 
     def fails(candidate: bytes) -> bool:
         return harness.run(name, candidate).key == key
@@ -1430,9 +1566,9 @@ def minimize(harness: Harness, name: str, data: bytes, key: str | None = None, b
     for split in (lambda d: d.splitlines(keepends=True), lambda d: re.findall(rb"\s+|\w+|.", d, re.S), lambda d: [bytes([c]) for c in d]):
         parts = split(data)
         chunk = max(1, len(parts) // 2)
-        while chunk >= 1 and time.perf_counter() < deadline:
+        while chunk >= 1 and time.process_time() < deadline:
             i, changed = 0, False
-            while i < len(parts) and time.perf_counter() < deadline:
+            while i < len(parts) and time.process_time() < deadline:
                 candidate = b"".join(parts[:i] + parts[i + chunk:])
                 if fails(candidate):
                     parts = parts[:i] + parts[i + chunk:]
@@ -1455,13 +1591,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--inputs", type=int, default=1000, help="how many inputs in all (kinds taken in turn)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--kind", choices=(*KINDS, "all"), default="all")
+    ap.add_argument("--jobs", type=int, default=1, help="processes sharing the inputs (one summary; the same inputs as one process)")
     ap.add_argument("--start", type=int, default=0, help="the first input index of each kind")
     ap.add_argument("--out", help="where failing inputs go (default /tmp/fuzz/out-SEED)")
     ap.add_argument("--keep", type=int, default=20, help="failing inputs written per distinct failure")
     ap.add_argument("--step-budget", type=int, default=1000)
     ap.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, help="simulated seconds per run (0: none)")
-    ap.add_argument("--timeout", type=float, default=5.0, help="seconds per mci command before it is a hang")
-    ap.add_argument("--slow-limit", type=float, default=60.0, help="seconds a run in long simulated waits may take")
+    ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                    help="CPU seconds in which a run must make progress (a step, or simulated time passing), else it is a hang")
+    ap.add_argument("--slow-limit", type=float, default=DEFAULT_SLOW_LIMIT,
+                    help="CPU seconds a command may take while it makes progress, else it is too slow")
+    ap.add_argument("--wall-limit", type=float, default=DEFAULT_WALL_LIMIT,
+                    help="wall seconds after which a command is a hang even off the CPU (a safety net; 0: none)")
     ap.add_argument("--memory-mb", type=int, default=2048, help="address space allowed above the start (0: no limit)")
     ap.add_argument("--max-seconds", type=float, help="stop (and report) after this much wall time")
     ap.add_argument("--progress", type=float, default=30.0, help="seconds between progress lines on stderr (0: none)")
@@ -1476,7 +1617,7 @@ def main(argv: list[str] | None = None) -> int:
         work = tempfile.mkdtemp(prefix="mci-fuzz-")
         try:
             with Harness(work, args.step_budget, args.timeout, args.slow_limit, cache=not args.no_cache,
-                         time_limit=args.time_limit or None) as harness, memory_limit(args.memory_mb):
+                         time_limit=args.time_limit or None, wall_limit=args.wall_limit) as harness, memory_limit(args.memory_mb):
                 if args.replay:
                     kind, index = args.replay.split(":")
                     name, data = Inputs(args.seed).make(kind, int(index))
@@ -1494,7 +1635,7 @@ def main(argv: list[str] | None = None) -> int:
                     data = small
                 outcome = harness.run(name, data)
                 for r in outcome.results:
-                    print(f"--- mci {r.command}: exit {r.code} in {r.seconds:.3f} s")
+                    print(f"--- mci {r.command}: exit {r.code} in {r.seconds:.3f} s ({r.cpu_seconds:.3f} s of CPU time)")
                     print(r.stderr[:3000], end="")
                 print(f"--- {'FAIL ' + outcome.key if outcome.key else 'ok'}{' (slow)' if outcome.slow else ''}")
                 if outcome.detail:
@@ -1507,10 +1648,13 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or f"/tmp/fuzz/out-{args.seed}"
     source = source_state()
     print(f"fuzzing mciscript {source}: {args.inputs} inputs, seed {args.seed}, kinds {', '.join(kinds)}", flush=True)
-    summary = fuzz(args.inputs, args.seed, kinds, out=out, start=args.start, keep=args.keep, progress=args.progress,
-                   memory_mb=args.memory_mb or None, step_budget=args.step_budget, timeout=args.timeout,
-                   slow_limit=args.slow_limit, cache=not args.no_cache, source=source, max_seconds=args.max_seconds,
-                   time_limit=args.time_limit or None)
+    options = dict(keep=args.keep, progress=args.progress, memory_mb=args.memory_mb or None, step_budget=args.step_budget,
+                   timeout=args.timeout, slow_limit=args.slow_limit, cache=not args.no_cache, max_seconds=args.max_seconds,
+                   time_limit=args.time_limit or None, wall_limit=args.wall_limit)
+    if args.jobs > 1:
+        summary = fuzz_in_processes(args.jobs, args.inputs, args.seed, kinds, out=out, start=args.start, source=source, **options)
+    else:
+        summary = fuzz(args.inputs, args.seed, kinds, out=out, start=args.start, source=source, **options)
     print_summary(summary, out)
     return 1 if summary.failures else 0
 

@@ -6,6 +6,11 @@ raw bytes), each through `mci check` and `mci run --backend kinematic
 with an internal error, a traceback or a hang. A failure names the input, so
 that `python bench/fuzz.py --seed SEED --replay KIND:INDEX` shows it again.
 The long campaigns run the same code: `python bench/fuzz.py --inputs N --seed S`.
+
+A hang is a command that makes no progress (no step, no simulated time) in a
+tick of a CPU-time timer; no verdict here depends on the wall clock, so a
+loaded machine gives the same ones as an idle one. The ticks are generous
+(TICK seconds of CPU time) so that a slower machine does too.
 """
 
 from __future__ import annotations
@@ -19,12 +24,14 @@ from mciscript.commands import COMMANDS
 
 SEED = 20261212
 PER_KIND = 300
+TICK = 30.0  # CPU seconds without progress before a command is a hang: only a real hang gets there
+SLOW_LIMIT = 300.0  # CPU seconds of a command that keeps progressing
 
 
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory):
     work = tmp_path_factory.mktemp("fuzz")
-    with F.Harness(str(work), step_budget=1000, timeout=5.0, slow_limit=60.0) as h:
+    with F.Harness(str(work), step_budget=1000, timeout=TICK, slow_limit=SLOW_LIMIT) as h:
         yield h
 
 
@@ -105,27 +112,93 @@ def test_an_exception_inside_mciscript_is_grouped_by_type_and_function(harness, 
     assert outcome.results[1].code == 70
 
 
+def _run_cpu_seconds(folder, data: bytes, **options) -> float:
+    """The CPU time `mci run` takes on this machine for `data` (a second run: imports and caches warm).
+    The timer's tick in the tests below is a fraction of it, so their verdicts hold on any machine."""
+    with F.Harness(str(folder), timeout=1e6, **options) as h:
+        h.run("fuzz.mci", data)
+        return h.run("fuzz.mci", data).results[1].cpu_seconds
+
+
 def test_a_run_that_does_not_end_is_a_hang(tmp_path, monkeypatch):
+    from mciscript.controller.clock import SimulatedClock
+
+    tick = 4 * _run_cpu_seconds(tmp_path, b"servoON\n") + 0.01
+
+    def stuck(self, *args, **kwargs):
+        while True:  # no step, no simulated time
+            pass
+
+    monkeypatch.setattr(SimulatedClock, "drain", stuck)
+    with F.Harness(str(tmp_path), timeout=tick) as h:
+        outcome = h.run("fuzz.mci", b"servoON\n")
+    assert outcome.key is not None and outcome.key.startswith("hang in run: mciscript.cli."), (outcome.key, outcome.detail)
+    assert "no step and no simulated time passed" in outcome.detail
+
+
+def test_a_run_blocked_off_the_cpu_is_caught_by_the_wall_clock_safety_net(tmp_path, monkeypatch):
     import time
 
     from mciscript.controller.clock import SimulatedClock
 
-    def stuck(self, *args, **kwargs):
-        while True:
-            time.sleep(0.01)
+    def blocked(self, *args, **kwargs):
+        while True:  # uses no CPU time: only the wall clock sees it
+            time.sleep(1)
 
-    monkeypatch.setattr(SimulatedClock, "drain", stuck)
-    with F.Harness(str(tmp_path), timeout=0.3) as h:
+    monkeypatch.setattr(SimulatedClock, "drain", blocked)
+    with F.Harness(str(tmp_path), wall_limit=0.5) as h:
         outcome = h.run("fuzz.mci", b"servoON\n")
-    assert outcome.key is not None and outcome.key.startswith("hang in run: mciscript.cli.")
+    assert outcome.key is not None and outcome.key.startswith("blocked in run: mciscript.cli."), outcome.key
+    assert F.category(outcome.key) == "hang"
 
 
 def test_long_simulated_waits_are_slow_not_hangs(tmp_path):
-    import mciscript.planner.planner  # noqa: F401  (imported once per process; not part of the run timed here)
+    program = b"wait 300\nwait 300\n"
+    tick = _run_cpu_seconds(tmp_path, program, time_limit=None) / 8  # eight ticks, each seeing simulated time pass
+    assert _run_cpu_seconds(tmp_path, b"x = 0\n") < tick  # the set-up (no progress to see yet) fits in one
+    with F.Harness(str(tmp_path), timeout=tick, time_limit=None) as h:
+        outcome = h.run("fuzz.mci", program)
+    assert outcome.key is None and outcome.slow, (outcome.key, outcome.detail)
 
-    with F.Harness(str(tmp_path), timeout=0.3, slow_limit=30.0, time_limit=None) as h:
-        outcome = h.run("fuzz.mci", b"wait 300\nwait 300\n")  # about 0.4 s of wall time each
-    assert outcome.key is None and outcome.slow
+
+def test_an_endless_loop_of_moves_within_the_step_budget_is_slow_not_a_hang(tmp_path):
+    # mutation:273 of this seed (a `while` of moves that only the step budget or the time limit
+    # ends) was a "flaky hang" when the verdict was 5 s of wall time and the machine was busy.
+    name, data = F.Inputs(SEED).make("mutation", 273)
+    assert b"while" in data
+    with F.Harness(str(tmp_path), timeout=1e6) as h:
+        h.run(name, data)
+        tick = h.run(name, data).results[1].cpu_seconds / 8
+    with F.Harness(str(tmp_path), timeout=tick) as h:
+        outcome = h.run(name, data)
+    assert outcome.key is None and outcome.slow, (outcome.key, outcome.detail)
+    assert outcome.results[1].code == 1 and " is used up" in outcome.results[1].stderr
+
+
+def test_a_run_that_progresses_past_the_slow_limit_is_too_slow(tmp_path):
+    tick = 4 * _run_cpu_seconds(tmp_path, b"x = 0\n") + 0.01
+    with F.Harness(str(tmp_path), step_budget=10**12, timeout=tick, slow_limit=10 * tick, time_limit=None) as h:
+        outcome = h.run("fuzz.mci", b"x = 0\nwhile true { x = x + 1 }\n")
+    assert outcome.key is not None and outcome.key.startswith("too slow in run: mciscript.interpreter."), outcome.key
+    assert F.category(outcome.key) == "too slow"
+
+
+def test_the_progress_watch_tells_stuck_from_slow():
+    progress = iter([None, (5, 0.0), (5, 0.0), (6, 0.0), (6, 0.5), (7, 0.5)])
+    watch = F._ProgressWatch(lambda: next(progress), slow_limit=100.0)
+    assert watch.tick(1.0)[0] == "hang"  # no interpreter yet after a whole tick: the set-up is stuck
+    assert watch.tick(2.0) is None and watch.slow  # steps were counted
+    assert watch.tick(3.0)[0] == "hang"  # neither steps nor simulated time since the last tick
+    assert watch.tick(4.0) is None and watch.tick(5.0) is None  # a step; simulated time
+    assert watch.tick(100.0)[0] == "too slow"
+
+
+def test_processes_sharing_a_campaign_try_the_same_inputs_as_one(tmp_path, harness):
+    one = F.fuzz(14, SEED, harness=harness)
+    shared = F.fuzz_in_processes(2, 14, SEED, out=str(tmp_path), memory_mb=None)
+    assert shared.tried == one.tried == {"grammar": 5, "mutation": 5, "bytes": 4}
+    assert shared.exits == one.exits and not shared.failures
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "job-1" / "summary.json").is_file()
 
 
 def test_a_python_warning_is_a_failure(harness, monkeypatch):
