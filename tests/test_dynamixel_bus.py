@@ -4,6 +4,7 @@ the pyserial URL dxlsim://, and the simulated servo's rules and motion on their 
 from __future__ import annotations
 
 import time
+import types
 
 import pytest
 import serial
@@ -23,7 +24,12 @@ from mciscript.backends.dynamixel.servo_bus import (
 )
 
 IDS = [2, 3, 4, 5, 6, 7, 8, 9]
-TIMEOUT = 1.0  # a read's timeout where a thread serves the bus
+# A read's timeout where a thread serves the bus: a reply that is due ends the read at once, so
+# this only stops a test that would wait for ever (on the URL's simulated clock it costs no wall time).
+TIMEOUT = 120.0
+# How long a test listens on the pty for a reply that must not come. A slow machine can only let
+# a late reply slip by unseen; it cannot fail a bus that is right.
+SILENCE = 0.3
 
 
 def transact(port, packet: p.Packet, replies: int):
@@ -39,6 +45,26 @@ def transact(port, packet: p.Packet, replies: int):
         reader.feed(data)
         got += reader.packets()
     return got, reader
+
+
+def no_reply(port, packet: p.Packet):
+    """Send a packet that must get no reply; the reader, after listening for SILENCE seconds
+    (on the URL's clock, simulated time) for the reply that must not come."""
+    timeout, port.timeout = port.timeout, SILENCE
+    try:
+        got, reader = transact(port, packet, 1)
+    finally:
+        port.timeout = timeout
+    assert got == [], f"{packet} got a reply: {got}"
+    return reader
+
+
+def wait_until(condition, what: str, timeout: float = TIMEOUT) -> None:
+    """Wait for the pty's thread to get somewhere (a generous safety net, not a measure)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"{what} did not happen in {timeout:g} s"
+        time.sleep(0.01)
 
 
 def one(port, packet: p.Packet) -> p.Packet:
@@ -174,8 +200,7 @@ def test_a_hardware_error_shows_the_alert_bit_in_every_reply(arm):
 def test_a_dropped_reply_times_out_and_the_next_one_comes(arm):
     port, bus = arm
     bus[6].drop_replies = 1
-    got, reader = transact(port, p.ping(6), 1)
-    assert got == [] and reader.pending == 0
+    assert no_reply(port, p.ping(6)).pending == 0
     assert one(port, p.ping(6)).id == 6
     bus[6].drop_replies = 1
     got, _ = transact(port, p.sync_read(132, 4, IDS), len(IDS) - 1)
@@ -212,8 +237,10 @@ def test_the_pty_bus_answers_only_at_the_servos_baud_rate():
     bus = crane_x7_bus()
     with PtyServoBus(bus) as served:
         with serial.Serial(served.path, 1_000_000, timeout=TIMEOUT) as port:
-            assert transact(port, p.ping(2), 1)[0] == []
+            port.write(p.ping(2).encode())
+            wait_until(lambda: bytes(bus.received) == p.ping(2).encode(), "the bus reading the PING")
             assert bus.baudrate == 1_000_000
+            no_reply(port, p.ping(2))
             port.baudrate = 3_000_000
             assert one(port, p.ping(2)).id == 2
 
@@ -224,8 +251,7 @@ def test_a_client_can_close_and_reopen_the_pty():
         for _ in range(2):
             with serial.Serial(served.path, 3_000_000, timeout=TIMEOUT) as port:
                 assert one(port, p.ping(9)).id == 9
-        time.sleep(0.05)  # the server sees the client gone
-        assert served.error is None
+    assert served.error is None  # its thread has ended: whatever it met is there
 
 
 def test_dynamixel_sdk_talks_to_the_pty_bus():
@@ -290,14 +316,18 @@ def test_the_return_delay_time_adds_to_the_clock():
         assert bus.clock.now() - start == pytest.approx(190 * 10 / 3e6 + 8 * 500e-6)
 
 
-def test_a_short_read_lets_its_timeout_pass_on_the_simulated_clock():
+def test_a_short_read_lets_its_timeout_pass_on_the_simulated_clock(monkeypatch):
+    from mciscript.backends.dynamixel import protocol_dxlsim
+
+    def no_sleeping(seconds):
+        raise AssertionError(f"slept {seconds} s of wall time")
+
+    monkeypatch.setattr(protocol_dxlsim, "time", types.SimpleNamespace(sleep=no_sleeping))
     with open_url(timeout=0.25) as port:
-        started = time.monotonic()
         port.bus[2].drop_replies = 1
         before = port.bus.clock.now()
         assert transact(port, p.ping(2), 1)[0] == []
         assert port.bus.clock.now() - before == pytest.approx(0.25, abs=1e-3)
-        assert time.monotonic() - started < 0.2  # no wall time spent
 
 
 def test_the_url_servos_answer_only_at_their_baud_rate():

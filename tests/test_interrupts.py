@@ -9,18 +9,26 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
+# "moving" comes when the arm has moved there and back once and is on its way again: the
+# test waits for that text, not for a time, so the signal always finds the arm at work.
 PROGRAM = """servoON
-print "started"
+rounds = 0
 while true {
     movePTPJointRel [30, 0, 0, 0, 0, 0, 0]
     movePTPJointRel [-30, 0, 0, 0, 0, 0, 0]
+    if rounds == 1 {
+        print "moving"
+    }
     sync
+    rounds = rounds + 1
 }
 """
+SAFETY_NET = 600  # seconds: only a run that hangs gets near it
 
 BACKENDS = {
     "kinematic": ["--backend", "kinematic"],
@@ -38,14 +46,17 @@ def start(tmp_path, backend: str):
         [sys.executable, "-m", "mciscript", "run", *BACKENDS[backend], "--record", str(record), str(program)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
     )
-    assert process.stdout.readline() == "started\n"
-    time.sleep(0.6)  # into the motion
+    killer = threading.Timer(SAFETY_NET, process.kill)  # a hang ends the readline below, and the test
+    killer.daemon = True
+    killer.start()
+    assert process.stdout.readline() == "moving\n", process.stderr.read() if process.poll() is not None else ""
+    killer.cancel()
     return process, record
 
 
 def finish(process) -> tuple[int, str]:
     try:
-        _, err = process.communicate(timeout=60)
+        _, err = process.communicate(timeout=SAFETY_NET)
     except subprocess.TimeoutExpired:
         process.kill()
         raise
@@ -93,7 +104,7 @@ def test_a_second_ctrl_c_does_not_cut_the_deceleration_short(tmp_path, backend):
         backend = "sim-realtime"
     process, record = start(tmp_path, backend)
     process.send_signal(signal.SIGINT)
-    time.sleep(0.05)
+    time.sleep(0.05)  # a user pressing again a little later; whatever the spacing, the verdict is the same
     process.send_signal(signal.SIGINT)
     time.sleep(0.05)
     process.send_signal(signal.SIGINT)

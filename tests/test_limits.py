@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -76,14 +75,14 @@ def test_recursion_beyond_the_limit_is_a_clean_error(tmp_path):
 @pytest.mark.parametrize("body", ["", "wait 0.001"])
 def test_an_endless_loop_can_be_interrupted(tmp_path, body):
     path = tmp_path / "loop.mci"
-    path.write_text(f'print "looping"\nwhile true {{ {body} }}\n')
+    # "looping" is printed by the loop itself, on line 2: the signal can only come in the loop.
+    path.write_text(f'n = 0\nwhile true {{ n = n + 1; if n == 2 {{ print "looping" }}; {body} }}\n')
     process = subprocess.Popen([sys.executable, "-m", "mciscript", "run", "--backend", "kinematic", str(path)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env=dict(os.environ, PYTHONUNBUFFERED="1"))
     assert process.stdout.readline() == "looping\n"
-    time.sleep(0.3)
     process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=30)
+    _, err = process.communicate(timeout=600)  # a safety net: the run ends at once
     assert process.returncode == 130
     assert "interrupted at" in err and "loop.mci:2" in err
 

@@ -32,7 +32,7 @@ def test_fk_ik_fk_round_trip(name):
     tool = profile.defaults.control_point_offset
     tried, failed = [], []
 
-    @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.filter_too_much])
+    @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
     @given(configurations(profile))
     def round_trip(q):
         assume(kin.manipulability(q) > 0.005)  # away from singularities, where IK is ill-posed
@@ -64,7 +64,7 @@ def test_feedback_pose_fed_back_reaches_the_same_joints():
     profile, kin = PROFILES["panda"], KINEMATICS["panda"]
     tool = profile.defaults.control_point_offset
 
-    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
     @given(configurations(profile, margin=10.0))
     def same_joints(q):
         assume(kin.manipulability(q) > 0.03)

@@ -126,7 +126,7 @@ def test_a_run_with_stderr_closed_still_runs(tmp_path, backend):
     path = tmp_path / "p.mci"
     path.write_text('print "hi"\n')
     done = subprocess.run(f'"{sys.executable}" -m mciscript run --backend {backend} "{path}" 2>&-', shell=True,
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=600)
     assert (done.returncode, done.stdout) == (0, "hi\n")
 
 
@@ -137,7 +137,7 @@ def test_a_record_into_a_fifo_streams_to_its_reader(tmp_path):
     os.mkfifo(fifo)
     reader = subprocess.Popen(["cat", str(fifo)], stdout=subprocess.PIPE, text=True)
     code, out, err = run(tmp_path, "--record", str(fifo))
-    received = reader.communicate(timeout=60)[0]
+    received = reader.communicate(timeout=600)[0]
     assert (code, out) == (0, "done\n"), err
     assert received.startswith("time_s,") and len(received.splitlines()) > 10
 

@@ -28,7 +28,7 @@ from mciscript.lexer import KEYWORDS
 from mciscript.profile import load_profile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TIMEOUT = 15.0  # seconds for any one thing to appear; a healthy run needs well under one
+TIMEOUT = 300.0  # seconds for any one thing to appear: a safety net for a hang, never a measure
 START_JOINTS = "[0, -45, 0, -135, 0, 90, 45]"  # the panda profile's start position
 
 _ANSI_RE = re.compile(r"\x1b\[[0-?]*[ -/]*[@-~]|\x1b\][^\x07\x1b]*(?:\x07|\x1b\\)|\x1b[()][A-Za-z0-9]|\x1b[=>]|\r")
@@ -213,13 +213,13 @@ def test_control_keys_on_a_terminal(terminal, tmp_path):
     t.expect(r"\n7\n")
     t.prompt()
     assert not re.search(r"\n12345\n", t.screen())
-    # Ctrl-C while the input runs stops it and the arm, and the prompt comes back.
-    t.line("wait 60")
-    t.expect(r"wait 60\n")
-    started = time.monotonic()
+    # Ctrl-C while the input runs stops it and the arm, and the prompt comes back. The key is
+    # pressed once the input shows that it runs ("waiting"), and the message can only come from
+    # an interrupted wait: a wait that ran out would print nothing.
+    t.line('print "waiting"; wait 600')
+    t.expect(r"\nwaiting\n")
     t.type("\x03")
     t.expect(r"interrupted at <stdin>:2: the arm was stopped")
-    assert time.monotonic() - started < 10
     t.prompt()
     t.line("status")
     t.expect(r"servo\s+off")
@@ -277,7 +277,7 @@ def test_a_motion_with_sync_on_a_terminal(terminal):
 def _piped(text: str, *args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=_python_path())
     return subprocess.run([sys.executable, "-m", "mciscript", "repl", *args], input=text, capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=60)
+                          text=True, cwd=ROOT, env=env, timeout=600)
 
 
 def test_piped_mode_writes_only_the_programs_output():
@@ -609,6 +609,6 @@ def test_the_history_lives_in_the_users_data_folder():
 def test_the_repl_module_leaves_prompt_toolkit_for_the_terminal():
     code = "import sys, mciscript.cli, mciscript.repl; print('prompt_toolkit' in sys.modules)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                            env=dict(os.environ, PYTHONPATH=_python_path()), timeout=60)
+                            env=dict(os.environ, PYTHONPATH=_python_path()), timeout=600)
     assert result.stdout.strip() == "False"
 

@@ -47,13 +47,13 @@ def assert_clean(results):
             assert "error: " in err, err
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.sampled_from(TOKENS), max_size=40))
 def test_token_soup_never_crashes(tmp_path, tokens):
     assert_clean(run_text(str(tmp_path), " ".join(tokens)))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.text(max_size=200))
 def test_random_text_never_crashes(tmp_path, text):
     assert_clean(run_text(str(tmp_path), text.replace("\x00", "\x01")))
@@ -80,7 +80,7 @@ EXPRESSIONS = st.recursive(
 )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(["print", "x =", "setSpeedJoint", "movePTPJointAbs", "wait",
                                             "assert", "setBaseOffset", "setSoftLimitJoint", "repeat"]),
                           EXPRESSIONS), min_size=1, max_size=5))

@@ -134,12 +134,14 @@ def test_a_hardware_error_raises_an_alarm_naming_the_cause(tmp_path, bus):
 
 def test_a_servo_that_stops_answering_raises_an_alarm_and_the_arm_stops(tmp_path, bus, monkeypatch):
     servos, url = bus
-    heard = {"packets": 0}
     original = servos.receive
+    start = servos[2].position
+    ten_degrees = 10 * 4096 / 360  # in counts
 
     def receive(data):
-        heard["packets"] += 1
-        if heard["packets"] == 120:  # some cycles into the move, J6's servo loses its power
+        # Ten degrees into J1's move of forty (however long that took on this machine), J6's servo
+        # loses its power.
+        if abs(servos[2].position - start) > ten_degrees:
             servos[7].silent = True
         return original(data)
 
