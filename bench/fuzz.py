@@ -1175,7 +1175,10 @@ class Harness:
             if verdict is not None:
                 raise FuzzTimeout(f"{_hang_where(frame)} (innermost: {_frame_where(frame)})", *verdict)
 
-        previous = {sig: signal.signal(sig, on_timer) for sig in (signal.SIGPROF, signal.SIGALRM)}
+        # mci defers Ctrl-C and SIGTERM while it stops the arm; a timer verdict can land in the middle
+        # of that, so the process's handlers are put back after every command, whatever happened.
+        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        previous.update({sig: signal.signal(sig, on_timer) for sig in (signal.SIGPROF, signal.SIGALRM)})
         stdout, stderr = _Sink(), io.StringIO()
         code, exception, caught = None, None, []
         signal.setitimer(signal.ITIMER_PROF, self.timeout, self.timeout)

@@ -254,8 +254,14 @@ def test_a_client_can_close_and_reopen_the_pty():
     assert served.error is None  # its thread has ended: whatever it met is there
 
 
-def test_dynamixel_sdk_talks_to_the_pty_bus():
+def test_dynamixel_sdk_talks_to_the_pty_bus(monkeypatch):
     sdk = pytest.importorskip("dynamixel_sdk")
+    from dynamixel_sdk import port_handler
+
+    # The SDK gives a reply about 34 ms of wall time (twice its LATENCY_TIMER, for a USB adapter);
+    # the bus's thread on a busy machine can take longer. Every transaction here gets its reply,
+    # so a generous wait costs nothing.
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", TIMEOUT * 1000 / 2)
     bus = crane_x7_bus()
     with PtyServoBus(bus) as served:
         port = sdk.PortHandler(served.path)
