@@ -72,6 +72,7 @@ class Interpreter:
         self.steps = 0
         self.step_budget = step_budget if step_budget is not None else math.inf
         self.where: tuple[Source, int] | None = None  # the statement running now, for interrupts
+        self.last_command: tuple[Source, int] | None = None  # the last MCI command of this run
         self._compiled_includes: dict[int, Stmt] = {}
 
     # ---- entry points --------------------------------------------------------------------
@@ -82,7 +83,10 @@ class Interpreter:
             try:
                 self.define_procedures(resolution)
                 body = self.compile_body(program.body, _Context(program.source, None))
+                self.last_command = None
                 body(self.globals)
+                # What comes after the end (the queued motion finishing) is the last command's doing.
+                self.where = self.last_command or self.where
             except RecursionError as e:
                 raise self.too_deep(e) from None
 
@@ -131,14 +135,24 @@ class Interpreter:
     # ---- statements -------------------------------------------------------------------------------
 
     def compile_body(self, body: list[ast.Node], ctx: _Context) -> Stmt:
-        stmts = tuple(f for f in (self.compile_stmt(node, ctx) for node in body) if f is not None)
+        """The statements of a block, each marking itself as the one running now (self.where) first,
+        so that Ctrl-C names the statement it stopped, also after a call or a wait elsewhere."""
+        compiled = ((self.compile_stmt(node, ctx), (ctx.source, node.start)) for node in body)
+        stmts = tuple((f, where) for f, where in compiled if f is not None)
         if not stmts:
             return lambda env: None
         if len(stmts) == 1:
-            return stmts[0]
+            (stmt, where), = stmts
+
+            def run_one(env):
+                self.where = where
+                return stmt(env)
+
+            return run_one
 
         def run_body(env):
-            for stmt in stmts:
+            for stmt, where in stmts:
+                self.where = where
                 signal = stmt(env)
                 if signal is not None:
                     return signal
@@ -387,7 +401,7 @@ class Interpreter:
 
         def call(env):
             values = [a(env) for a in args]
-            self.where = where
+            self.where = self.last_command = where
             converted = []
             rid = None
             for value, (mci_type, name) in zip(values, inputs):
@@ -447,11 +461,13 @@ class Interpreter:
         if self.steps > self.step_budget:
             raise self.error(ctx, node, f"the step budget of {self.step_budget} loop iterations and calls is used up")
         env = dict(zip(proc.params, values))
+        caller = self.where
         self.depth += 1
         try:
             signal = proc.body(env)
         finally:
             self.depth -= 1
+        self.where = caller  # back in the caller's statement (an error or Ctrl-C inside keeps the inner one)
         return env[_RETURN_SLOT] if signal is _RETURN else RID_OK
 
     def trace_line(self, node: ast.Node, ctx: _Context, text: str, rid: ReturnId | None = None) -> None:

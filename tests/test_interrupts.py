@@ -5,6 +5,7 @@ where the program was, and the exit code is 130 (143 for SIGTERM)."""
 from __future__ import annotations
 
 import csv
+import io
 import os
 import signal
 import subprocess
@@ -112,3 +113,53 @@ def test_a_second_ctrl_c_does_not_cut_the_deceleration_short(tmp_path, backend):
     assert returncode == 130, err
     assert "Traceback" not in err
     assert_came_to_rest_smoothly(rows_of(record), 7, max_speed=280.0)
+
+
+# ---- where an interrupt found the program, in-process --------------------------------------------
+
+
+class _CtrlCWhilePrinting(io.StringIO):
+    """A stdout on which Ctrl-C comes while the program prints (its `nth` write)."""
+
+    def __init__(self, nth: int = 1):
+        super().__init__()
+        self.writes = nth
+
+    def write(self, text: str) -> int:
+        self.writes -= 1
+        if self.writes == 0:
+            raise KeyboardInterrupt
+        return super().write(text)
+
+
+@pytest.mark.parametrize("program, line", [
+    ("servoON\nwait 1\nprint 1\n", 3),  # was "p.mci:2": the wait before it
+    ("x = 1\nprint x\n", 2),  # was no line at all
+    ("def f(a) {\n    wait 0.1\n    return a\n}\nprint f(2)\n", 5),  # back from the call: was "p.mci:2"
+])
+def test_an_interrupt_names_the_statement_running_then(tmp_path, program, line):
+    from mciscript.cli import main
+
+    path = tmp_path / "p.mci"
+    path.write_text(program)
+    err = io.StringIO()
+    assert main(["run", "--backend", "kinematic", str(path)], _CtrlCWhilePrinting(), err) == 130
+    assert f"interrupted at {path}:{line}: the arm was stopped" in err.getvalue(), err.getvalue()
+
+
+def test_an_interrupt_in_the_repl_names_the_line_of_the_input():
+    from mciscript import repl
+    from mciscript.controller import Controller
+    from mciscript.controller.clock import SimulatedClock
+    from mciscript.profile import load_profile
+
+    controller = Controller(load_profile("panda"))
+    err = io.StringIO()
+    session = repl.Session(controller, SimulatedClock(controller), _CtrlCWhilePrinting(2), err)
+    assert session.execute("x = 2")
+    assert session.execute('print "ready"')
+    try:
+        session.execute('print "waiting"; wait 600')  # Ctrl-C as "waiting" is printed
+    except KeyboardInterrupt:
+        session.interrupted()
+    assert err.getvalue() == "interrupted at <stdin>:3: the arm was stopped\n"  # was "interrupted: ..."
