@@ -80,6 +80,7 @@ if str(ROOT) not in sys.path:
 from mciscript import cli  # noqa: E402
 from mciscript.builtins import BUILTINS, CONSTANTS  # noqa: E402
 from mciscript.commands import COMMANDS  # noqa: E402
+from mciscript.errors import EXIT_INTERRUPTED  # noqa: E402
 from mciscript.interpreter import Interpreter  # noqa: E402
 from mciscript.lexer import KEYWORDS, tokenize  # noqa: E402
 from mciscript.source import Source  # noqa: E402
@@ -1177,7 +1178,7 @@ class Harness:
 
         # mci defers Ctrl-C and SIGTERM while it stops the arm; a timer verdict can land in the middle
         # of that, so the process's handlers are put back after every command, whatever happened.
-        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(sig) is not None}
         previous.update({sig: signal.signal(sig, on_timer) for sig in (signal.SIGPROF, signal.SIGALRM)})
         stdout, stderr = _Sink(), io.StringIO()
         code, exception, caught = None, None, []
@@ -1200,6 +1201,8 @@ class Harness:
             exception = self.exception
         if isinstance(exception, KeyboardInterrupt):
             raise exception
+        if code == EXIT_INTERRUPTED:  # no program makes mci exit 130: the user pressed Ctrl-C, mci caught it
+            raise KeyboardInterrupt
         return Result(argv[0], code, stderr.getvalue(), time.perf_counter() - started, exception, watch.slow, shown,
                       time.process_time() - cpu_started)
 
@@ -1378,7 +1381,11 @@ def fuzz(n: int, seed: int, kinds=KINDS, out: str | None = None, harness: Harnes
                 kind = kinds[i % len(kinds)]
                 index = start + i // len(kinds)
                 name, data = inputs.make(kind, index)
-                outcome = harness.run(name, data)
+                try:
+                    outcome = harness.run(name, data)
+                except KeyboardInterrupt:
+                    print(f"stopped by Ctrl-C after {i} of {n} inputs", file=log, flush=True)
+                    break
                 if outcome.key is not None and outcome.key.startswith(TIMER_VERDICTS):
                     again = harness.run(name, data)  # CPU time and progress are deterministic: this should agree
                     if again.key is None:
@@ -1439,12 +1446,21 @@ def fuzz_in_processes(jobs: int, n: int, seed: int, kinds=KINDS, out: str | None
         futures = [pool.submit(_fuzz_job, f"job {j}: ", count, seed, kinds, out=out and os.path.join(out, f"job-{j}"),
                                start=first, source=source, **options)
                    for j, count, first in slices]
-        parts = [f.result() for f in futures]
+        parts = [_result_after_ctrl_c(f) for f in futures]
     summary = merge_summaries(parts, seed, source)
     summary.wall = time.perf_counter() - started
     if out:
         _write_summary(out, summary)
     return summary
+
+
+def _result_after_ctrl_c(future):
+    """A job's summary; Ctrl-C reaches the jobs too, and they stop and report: wait for that."""
+    while True:
+        try:
+            return future.result()
+        except KeyboardInterrupt:
+            continue
 
 
 def _fuzz_job(label: str, *args, **kwargs) -> Summary:

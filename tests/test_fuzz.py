@@ -193,6 +193,29 @@ def test_the_progress_watch_tells_stuck_from_slow():
     assert watch.tick(100.0)[0] == "too slow"
 
 
+def test_ctrl_c_stops_a_campaign_with_its_summary(tmp_path, monkeypatch):
+    # mci catches Ctrl-C itself (exit 130, the arm stopped): the campaign counted that as a failing
+    # input and went on, with SIGINT ignored from then on.
+    import os
+    import signal
+
+    from mciscript.interpreter import Interpreter
+
+    real_run, runs = Interpreter.run, []
+
+    def ctrl_c_in_the_third_run(self, *args):
+        runs.append(1)
+        if len(runs) == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_run(self, *args)
+
+    monkeypatch.setattr(Interpreter, "run", ctrl_c_in_the_third_run)
+    with F.Harness(str(tmp_path / "work")) as h:
+        summary = F.fuzz(10, SEED, kinds=("grammar",), harness=h, out=str(tmp_path / "out"))
+    assert len(runs) == 3 and summary.total < 10 and not summary.failures
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_processes_sharing_a_campaign_try_the_same_inputs_as_one(tmp_path, harness):
     one = F.fuzz(14, SEED, harness=harness)
     shared = F.fuzz_in_processes(2, 14, SEED, out=str(tmp_path), memory_mb=None)
