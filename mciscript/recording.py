@@ -4,7 +4,8 @@ A Recorder watches the controller's control cycles: every `decimation`
 cycles (10 by default), and once more at the end, it writes one CSV row (time, commanded and measured
 joints, the control point's pose, the gripper, the state bits) and keeps the
 row for the plot. Rows are flushed as they are written, so the file is
-complete when a program aborts or is interrupted. Motions are labelled with
+complete when a program aborts or is interrupted (on the wall clock the rows
+arrive while the program waits: docs/controller.md, "Observers"). Motions are labelled with
 the source line of the command that queued them.
 """
 

@@ -861,6 +861,16 @@ def unregister_bus(name: str) -> None:
         link.close()
 
 
+def _close_served_ends_after_fork() -> None:
+    """In a forked process only the far ends of the links are of use; an inherited serving end
+    would keep a link open there after the process that serves it is gone."""
+    for link in _REGISTERED.values():
+        link.close_serving_end()
+
+
+os.register_at_fork(after_in_child=_close_served_ends_after_fork)
+
+
 def registered_bus(name: str):
     """The bus registered as name: the ServoBus itself in the process that registered it; in a
     process forked from it, a stand-in whose `receive` is answered by that ServoBus. None when
@@ -893,6 +903,13 @@ class _BusLink:
         for end in (self._theirs, self._ours):
             try:
                 end.close()
+            except OSError:
+                pass
+
+    def close_serving_end(self) -> None:
+        if os.getpid() != self.owner:
+            try:
+                self._ours.close()
             except OSError:
                 pass
 

@@ -33,6 +33,7 @@ import os
 import select
 import signal
 import time
+import threading
 import traceback
 from collections import deque
 from collections.abc import Callable
@@ -46,7 +47,12 @@ from mciscript.mcitypes import RID_OK
 MAX_BACKLOG = 0.2  # s of physics a simulating backend makes up at once; beyond it the run is in slow motion
 SAMPLE_PUSH_PERIOD = 0.05  # s between pushes of observed cycles while the parent waits
 REALTIME_PRIORITY = 10  # SCHED_FIFO 1..99: above ordinary programs, below the kernel's own threads
-FAILED_POLL = 0.5  # s between looks at whether the parent is still there, once the backend failed
+FAILED_POLL = 0.5
+# s a request that is answered between two cycles may take: far beyond any cycle (a servo that does
+# not answer costs its retries, at most 3 s), so only a loop that is stuck runs into it.
+REPLY_TIMEOUT = 30.0
+_WAITS = frozenset({"wait_until", "sync"})
+_WAKE_UP = 0.25  # s: the longest a wait for a reply sleeps at once  # s between looks at whether the parent is still there, once the backend failed
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -85,7 +91,16 @@ class KernelClient:
         child_end.close()
         _PARENT_ENDS.add(parent_end)
         self._conn, self.pid = parent_end, pid
-        ok, value = self._receive_reply(0)
+        # A thread takes every message as it comes, so the loop never waits to send one (its
+        # reports of the cycles go out as they happen, whatever this process is doing).
+        self._arrived = threading.Condition()
+        self._ended: str | None = None  # why no more messages will come
+        threading.Thread(target=self._take_messages, name="control loop messages", daemon=True).start()
+        try:
+            ok, value = self._receive_reply(0)
+        except BaseException:  # the loop crashed while it started
+            self._reap()
+            raise
         if not ok:
             self._reap()
             raise BackendError(value)
@@ -111,7 +126,7 @@ class KernelClient:
             self.deliver_pending()
         try:
             self._send((operation, args), seq)
-            ok, value = self._receive_reply(seq)
+            ok, value = self._receive_reply(seq, None if waiting or operation in _WAITS else REPLY_TIMEOUT)
         finally:
             if waiting:
                 self._waiting = False
@@ -134,42 +149,65 @@ class KernelClient:
             except OSError:
                 raise LoopEnded("the control loop ended unexpectedly") from None
 
-    def _receive_reply(self, seq: int) -> tuple[bool, object]:
-        """The answer to request seq. Messages are taken whole, with signals held, and handled
-        before a Ctrl-C is let through: no observed cycle is lost. A request left by an
-        exception (Ctrl-C in a sync) is given up: its answer is dropped when it comes."""
+    def _receive_reply(self, seq: int, timeout: float | None = None) -> tuple[bool, object]:
+        """The answer to request seq; while the program waits, the cycles reported meanwhile go to
+        the observers. A request left by an exception (Ctrl-C in a sync) is given up: its answer
+        is dropped when it comes."""
+        deadline = None if timeout is None else time.monotonic() + timeout
         try:
-            while seq not in self._replies:
-                self._conn.poll(None)  # blocks in select: a signal interrupts it with nothing half-read
-                with _signals_held():
-                    self._take(self._receive())
+            while True:
+                with self._arrived:
+                    if seq in self._replies:
+                        return self._replies.pop(seq)
+                    if self._ended is not None:
+                        self._closed = True
+                        raise (LoopEnded if self._ended == "" else RuntimeError)(self._ended or "the control loop ended unexpectedly")
+                    if not (self._waiting and self._pending):
+                        left = _WAKE_UP if deadline is None else min(_WAKE_UP, deadline - time.monotonic())
+                        if left <= 0:
+                            self._give_up()
+                        self._arrived.wait(left)  # in short waits: a Ctrl-C gets through at once
+                if self._waiting and self._pending:
+                    self.deliver_pending()
         except BaseException:
-            self._abandoned.add(seq)
+            with self._arrived:
+                if self._replies.pop(seq, None) is None:
+                    self._abandoned.add(seq)
             raise
-        return self._replies.pop(seq)
 
-    def _receive(self):
+    def _take_messages(self) -> None:
+        """The message thread: replies and reports, filed as they come."""
+        while True:
+            try:
+                message = self._conn.recv()
+            except (EOFError, OSError):
+                message = ("ended", "")
+            with self._arrived:
+                kind = message[0]
+                if kind == "samples":
+                    self._pending.extend(message[1])
+                elif kind in ("ended", "crash"):
+                    self._ended = "" if kind == "ended" else f"the control loop failed:\n{message[1]}"
+                else:
+                    _, got, ok, value = message
+                    if got in self._abandoned:
+                        self._abandoned.discard(got)
+                    else:
+                        self._replies[got] = (ok, value)
+                self._arrived.notify_all()
+            if kind in ("ended", "crash"):
+                return
+
+    def _give_up(self) -> None:
+        """The loop does not answer: end it, so that nothing waits on it for ever (the servos'
+        Bus Watchdog stops a real arm), and say so."""
+        self._closed = True
         try:
-            return self._conn.recv()
-        except (EOFError, OSError):
-            self._closed = True
-            raise LoopEnded("the control loop ended unexpectedly") from None
-
-    def _take(self, message) -> None:
-        kind = message[0]
-        if kind == "samples":
-            self._pending.extend(message[1])
-            if self._waiting:
-                self.deliver_pending()
-        elif kind == "crash":
-            self._closed = True
-            raise RuntimeError(f"the control loop failed:\n{message[1]}")
-        else:
-            _, got, ok, value = message
-            if got in self._abandoned:
-                self._abandoned.discard(got)
-            else:
-                self._replies[got] = (ok, value)
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self._reap()
+        raise LoopEnded(f"the control loop did not answer for {REPLY_TIMEOUT:g} s and was ended")
 
     def deliver_pending(self) -> None:
         """Hand the cycles reported so far to the observers. This happens while the parent waits
@@ -366,7 +404,9 @@ def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> Non
     the parent's code (no atexit handlers, no flushing of the parent's buffers)."""
     code = 0
     try:
-        for sig in _SIGNALS:  # the parent decides: it stops the arm and then closes the loop
+        # The parent decides: it stops the arm and then closes the loop. A hang-up (the terminal
+        # closed) or a quit ends the parent at once; the loop, left alone, brakes the arm.
+        for sig in (*_SIGNALS, signal.SIGHUP, signal.SIGQUIT):
             signal.signal(sig, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_SETMASK, set())
         try:
@@ -610,8 +650,9 @@ class _Loop:
         self._reply(seq, True, answer[0])
 
     def _push_samples_now_and_then(self) -> None:
-        """While the parent waits, it hears of the observed cycles every SAMPLE_PUSH_PERIOD."""
-        if self.samples and self.waiter is not None and time.monotonic() - self.last_push >= SAMPLE_PUSH_PERIOD:
+        """The parent hears of the observed cycles every SAMPLE_PUSH_PERIOD (its message thread
+        takes them at once, so a report never waits for room, and none piles up here)."""
+        if self.samples and time.monotonic() - self.last_push >= SAMPLE_PUSH_PERIOD:
             self._push_samples()
 
     def _push_samples(self) -> None:
