@@ -41,7 +41,7 @@ from mciscript.mcitypes import (
 )
 from mciscript.backends.base import Backend
 from mciscript.backends.kinematic import KinematicBackend
-from mciscript.controller.kernel import ALARM_TRACKING, MotionKernel  # noqa: F401 -- ALARM_TRACKING: part of this API
+from mciscript.controller.kernel import MotionKernel
 from mciscript.controller.motion import ArmMotion, GripperMotion
 from mciscript.controller.relative import compose_relative
 from mciscript.profile import RobotProfile

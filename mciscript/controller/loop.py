@@ -13,8 +13,10 @@ The protocol, over one socket pair (multiprocessing Connections, pickled tuples)
 - parent to kernel: (seq, operation, args); operations are in `_Loop.OPERATIONS`;
 - kernel to parent: ("reply", seq, ok, value), or ("samples", [...]) with the
   cycles the parent's observers (a --record, a --movie) have not seen yet.
-`wait_until`, `sync` and `drain` are answered when their condition holds, not at
-once; the parent blocks in select meanwhile, so Ctrl-C interrupts it cleanly.
+`wait_until` and `sync` (also the end of a program's drain) are answered when
+their condition holds, not at once. In the parent a thread takes every message
+as it comes; the program waits for its answer in short sleeps on a condition,
+so Ctrl-C interrupts it at once.
 
 Each cycle's setpoint is the trajectory at the moment the cycle runs: a late
 cycle evaluates the path at its own time, so it never makes a step in the path.
@@ -239,7 +241,6 @@ class KernelClient:
     gripper_setpoint = property(lambda self: self._call("get", "gripper_setpoint"))
     servo_on = property(lambda self: self._call("get", "servo_on"))
     alarms = property(lambda self: self._call("get", "alarms"))
-    cycles_done = property(lambda self: self._call("get", "cycles_done"))
 
     def advance(self, seconds: float) -> None:
         raise RuntimeError("the control loop runs on the wall clock: time is not advanced by hand")
@@ -292,10 +293,6 @@ class KernelClient:
     def sync(self, deadline: float) -> str:
         """Return when the arm is idle ("idle"), paused with motion queued ("paused") or the
         kernel's time reaches the deadline ("deadline")."""
-        return self._call("sync", deadline)
-
-    def drain(self, deadline: float) -> str:
-        """As sync, for the end of a program."""
         return self._call("sync", deadline)
 
     # ---- the end ---------------------------------------------------------------------------
