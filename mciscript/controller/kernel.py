@@ -75,13 +75,7 @@ class MotionKernel:
         due = math.floor(end / cycle + _CYCLE_EPSILON)
         if abs(end - due * cycle) <= _CYCLE_EPSILON * cycle:
             end = due * cycle  # snap to the cycle: no drift from adding up many small steps
-        skipping = not self.backend.needs_every_cycle and not self.observed()
-        while self.cycles_done < due:
-            if skipping and self._skip_quiet_cycles(due - self.cycles_done, cycle):
-                continue
-            self.cycles_done += 1
-            self.now = self.cycles_done * cycle  # what the cycle's observers see
-            self.run_cycle(cycle)
+        self._run_cycles_to(due, cycle, until_idle=False)
         self.now = end
 
     def run_until_idle(self, most: int) -> None:
@@ -89,15 +83,18 @@ class MotionKernel:
         queued and the arm is at rest (or at once when that holds, or while paused). On the grid
         of cycles, as many one-cycle `advance` calls would."""
         cycle = self.profile.control_cycle
+        self._run_cycles_to(self.cycles_done + most, cycle, until_idle=True)
+        self.now = self.cycles_done * cycle
+
+    def _run_cycles_to(self, last: int, cycle: float, until_idle: bool) -> None:
+        """Run the cycles up to number `last`, quiet ones at once where nobody can tell."""
         skipping = not self.backend.needs_every_cycle and not self.observed()
-        target = self.cycles_done + most
-        while self.cycles_done < target and not self.is_idle() and not self.paused:
-            if skipping and self._skip_quiet_cycles(target - self.cycles_done, cycle):
+        while self.cycles_done < last and not (until_idle and (self.is_idle() or self.paused)):
+            if skipping and self._skip_quiet_cycles(last - self.cycles_done, cycle):
                 continue
             self.cycles_done += 1
-            self.now = self.cycles_done * cycle
+            self.now = self.cycles_done * cycle  # what the cycle's observers see
             self.run_cycle(cycle)
-        self.now = self.cycles_done * cycle
 
     def on_the_grid(self) -> bool:
         """Whether the time is that of the last cycle run (no part of a cycle has passed since)."""

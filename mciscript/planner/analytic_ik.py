@@ -33,7 +33,6 @@ import numpy as np
 import pinocchio as pin
 
 from mciscript.planner.batch_fk import revolute_axis
-from mciscript.profile import IK_BRANCHES as BRANCHES
 from mciscript.profile import IK_SOLVERS as SOLVERS
 
 _TOLERANCE = 1e-9  # m, rad: how far from the layout a placement may be
@@ -317,7 +316,7 @@ class ClosedFormIk:
 
     def signs(self, q) -> tuple[int, int, int]:
         """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions."""
-        R, t, ax = self.R, self.t, self.axes
+        R, ax = self.R, self.axes
         elbow = self._elbow_sign(q[3])
         if self.layout == "srs":
             A, B, _ = _coefficients(ax[0], R[1], ax[1], self._shoulder_to_wrist(q[2], q[3]))

@@ -27,8 +27,9 @@ from eigenpy import LLT  # Pinocchio's own linear algebra: 4x faster than numpy'
 from mciscript.errors import BackendError
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.numtext import format_number
-from mciscript.planner.analytic_ik import BRANCHES, ClosedFormIk, LayoutError
+from mciscript.planner.analytic_ik import ClosedFormIk, LayoutError
 from mciscript.planner.batch_fk import chain_fk
+from mciscript.profile import IK_BRANCHES as BRANCHES
 from mciscript.profile import RobotProfile, StructFlagBit
 from mciscript.quiet import quiet
 
