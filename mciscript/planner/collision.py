@@ -312,11 +312,18 @@ def _shapes(obj) -> list:
     shape = obj.geometry
     if not isinstance(shape, coal.BVHModelBase):
         return [shape]
-    return list(_mesh_hulls(obj.meshPath, os.stat(obj.meshPath).st_mtime_ns, tuple(obj.meshScale), shape))
+    key = (obj.meshPath, os.stat(obj.meshPath).st_mtime_ns, tuple(obj.meshScale))
+    if key not in _MESH_HULLS:
+        _MESH_HULLS[key] = _mesh_hulls(obj.meshPath, key[2], shape)
+    return list(_MESH_HULLS[key])
 
 
-@functools.lru_cache(maxsize=64)
-def _mesh_hulls(path: str, version: int, scale: tuple[float, float, float], shape) -> tuple:
+# Hulls of the meshes loaded in this process, by (path, modification time, scale): a process that
+# opens the same arm again (a server, the fuzzer, the tests) does not compute them again.
+_MESH_HULLS: dict[tuple, tuple] = {}
+
+
+def _mesh_hulls(path: str, scale: tuple[float, float, float], shape) -> tuple:
     """One hull per part of an OBJ file with several; else the hull of Pinocchio's (scaled) vertices."""
     parts = _obj_parts(path) if path.lower().endswith(".obj") else []
     if len(parts) < 2:
