@@ -36,6 +36,7 @@ EXIT_TERMINATED = 143  # SIGTERM: 128 + 15
 BACKENDS = ("kinematic", "sim", "serial")
 SCAN_BAUDRATES = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 DEFAULT_BACKEND = "sim"
+DEFAULT_ROBOT = "panda"
 
 
 class UsageError(Exception):
@@ -88,6 +89,24 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument("--port", required=True, metavar="DEV", help="a serial device or pyserial URL")
     scan.add_argument("--baud", type=_count, metavar="B", help=f"the baud rate (default: each of {', '.join(map(str, SCAN_BAUDRATES))})")
 
+    serve = sub.add_parser("serve", help="serve the arm as MCI CORBA objects (NEDO and JARA revisions)",
+                           description="Serve the arm over CORBA as the MCI's Common and Middle objects, in the "
+                                       "NEDO revision (mm, degree) and the JARA revision (SI units) at once, on the "
+                                       "wall clock, until SIGINT or SIGTERM (docs/corba.md).")
+    serve.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
+                       help=f"the arm behind the objects (default: {DEFAULT_BACKEND})")
+    serve.add_argument("--robot", default="panda", metavar="NAME|PROFILE.toml",
+                       help="a shipped robot profile or a profile file (default: panda)")
+    serve.add_argument("--port", metavar="DEV", help="the serial port, for --backend serial")
+    serve.add_argument("--ior-dir", metavar="DIR",
+                       help="write Common.ior, Middle.ior, JARA_Common.ior and JARA_Middle.ior here once serving")
+    serve.add_argument("--naming", metavar="CORBALOC",
+                       help="bind the objects in this naming service, e.g. corbaloc::127.0.0.1:2809/NameService")
+    serve.add_argument("--name", default="mciscript", metavar="NAME",
+                       help="the naming context the objects are bound in, with --naming (default: mciscript)")
+    serve.add_argument("--listen", metavar="HOST[:PORT]",
+                       help="the address to listen on (default: 127.0.0.1 and a free port)")
+
     commands = sub.add_parser("commands", help="list the MCI commands",
                               description="List every MCI command with its parameters, units and return codes.")
     commands.add_argument("name", metavar="NAME", nargs="?", help="show one command in full")
@@ -117,11 +136,14 @@ def _count(text: str) -> int:
 def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                    help=f"where the program runs (default: {DEFAULT_BACKEND})")
-    p.add_argument("--robot", default="panda", metavar="NAME|PROFILE.toml",
+    p.add_argument("--robot", default=DEFAULT_ROBOT, metavar="NAME|PROFILE.toml",
                    help="a shipped robot profile or a profile file (default: panda)")
     p.add_argument("--port", metavar="DEV", help="the serial port, for --backend serial")
     p.add_argument("--gui", action="store_true", help="show the simulation in a window (implies --realtime)")
     p.add_argument("--realtime", action="store_true", help="pace the clock to the wall clock")
+    p.add_argument("--remote", metavar="TARGET",
+                   help="run on a remote MCI server: a folder holding Common.ior and Middle.ior, or a corbaname URL "
+                        "(docs/corba.md)")
     p.add_argument("--trace", action="store_true", help="print one line per executed call, with the time")
     p.add_argument("--record", metavar="OUT.csv", help="record the run to a CSV file (a row every 10 ms)")
     p.add_argument("--plot", metavar="OUT.png", help="plot joints and the control point's path")
@@ -214,7 +236,7 @@ def cmd_run(options, stdout: TextIO, stderr: TextIO) -> int:
     if errors:
         return _report(errors, stderr)
     _check_outputs(options, options.file, included_files(program))
-    session = _open_session(options, stderr)
+    session = _open_remote_session(options, stderr) if options.remote else _open_session(options, stderr)
     if isinstance(session, int):
         return session
     controller, clock = session
@@ -255,7 +277,8 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
     try:
         interpreter.run(program, resolution)
         clock.drain()
-        _discard_if_paused(controller, stderr)
+        if not getattr(controller, "remote", False):  # a server keeps its own queue, paused or not
+            _discard_if_paused(controller, stderr)
         return EXIT_OK
     except MciError as e:
         _stop_arm(controller, clock)
@@ -416,6 +439,8 @@ def _signals_deferred():
 
 def _unavailable_options(options) -> str:
     """Options that do not go with the chosen backend."""
+    if getattr(options, "remote", None):
+        return _unavailable_with_remote(options)
     for flag in ("gui", "scene", "snapshot", "movie"):
         if getattr(options, flag, None) and options.backend != "sim":
             return f"mci: --{flag} goes with --backend sim (the simulator)"
@@ -424,6 +449,29 @@ def _unavailable_options(options) -> str:
     if options.backend == "serial" and not options.port:
         return "mci: --backend serial needs --port DEV (a serial device, or dxlsim://PROFILE for a simulated bus)"
     return ""
+
+
+def _unavailable_with_remote(options) -> str:
+    for flag in ("port", "gui", "record", "plot", "scene", "snapshot", "movie"):
+        if getattr(options, flag, None):
+            return f"mci: --{flag} goes with a local arm, not with --remote (the server's arm is used)"
+    if options.backend != DEFAULT_BACKEND or options.robot != DEFAULT_ROBOT:
+        return "mci: --backend and --robot choose a local arm; with --remote the server's arm is used"
+    return ""
+
+
+def _open_remote_session(options, stderr: TextIO):
+    """The remote arm and the wall clock for --remote, or an exit code."""
+    from mciscript.backends import BackendError
+    from mciscript.corba.remote import RemoteArm, RemoteClock
+
+    try:
+        arm = RemoteArm(options.remote)
+    except BackendError as e:
+        stderr.write(f"error: {e}\n")
+        return EXIT_BACKEND
+    options.backend = "remote"
+    return arm, RemoteClock(arm)
 
 
 def _scene_beside(program: str | None, backend: str) -> str | None:
@@ -576,7 +624,7 @@ def cmd_repl(options, stdout: TextIO, stderr: TextIO) -> int:
         raise UsageError(unavailable)
     options.realtime = True  # in the REPL a queued motion happens while the user watches
     _check_outputs(options, None)
-    session = _open_session(options, stderr)
+    session = _open_remote_session(options, stderr) if options.remote else _open_session(options, stderr)
     if isinstance(session, int):
         return session
     controller, clock = session
@@ -591,6 +639,23 @@ def cmd_repl(options, stdout: TextIO, stderr: TextIO) -> int:
         finally:
             controller.close()
     return EXIT_RUNTIME if code == EXIT_OK and outputs.failed else code
+
+
+def cmd_serve(options, stdout: TextIO, stderr: TextIO) -> int:
+    from mciscript.corba.server import serve
+
+    options.realtime, options.gui, options.scene = True, False, None  # a server runs on the wall clock
+    unavailable = _unavailable_options(options)
+    if unavailable:
+        raise UsageError(unavailable)
+    session = _open_session(options, stderr)
+    if isinstance(session, int):
+        return session
+    controller, clock = session
+    try:
+        return serve(options, controller, clock, stdout, stderr)
+    finally:
+        controller.close()
 
 
 def cmd_scan(options, stdout: TextIO, stderr: TextIO) -> int:
@@ -614,6 +679,6 @@ def cmd_test(options, stdout: TextIO, stderr: TextIO) -> int:
 
 
 _COMMANDS = {"run": cmd_run, "check": cmd_check, "repl": cmd_repl, "test": cmd_test, "commands": cmd_commands,
-             "scan": cmd_scan}
+             "scan": cmd_scan, "serve": cmd_serve}
 
 __all__ = ["main", "EXIT_STATIC", "EXIT_INTERNAL"]
