@@ -361,3 +361,29 @@ def test_the_repl_drives_a_remote_arm(tmp_path):
                               capture_output=True, text=True, timeout=SAFETY_NET)
     assert repl.returncode == 0, repl.stderr
     assert repl.stdout.splitlines() == ["5"]
+
+
+def test_a_server_whose_arm_is_unplugged_ends_with_exit_4(tmp_path):
+    from mciscript.backends.dynamixel import servo_bus
+    from tests.test_control_loop import slow_profile
+
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    iors = tmp_path / "iors"
+    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
+        server = subprocess.Popen([sys.executable, "-m", "mciscript", "serve", "--backend", "serial", "--robot",
+                                   slow_profile(tmp_path), "--port", served.path, "--ior-dir", str(iors)],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _wait_for(lambda: all((iors / name).exists() for name in IOR_FILES), "the IOR files", server)
+        except BaseException:
+            server.kill()
+            raise
+    # The bus is gone: the control loop loses the serial line, and the server ends.
+    try:
+        server.wait(SAFETY_NET)
+    finally:
+        if server.poll() is None:
+            server.kill()
+    assert server.returncode == 4
+    assert "error:" in server.stderr.read()
+    assert list(iors.iterdir()) == []
