@@ -111,6 +111,11 @@ def calls(log: Path) -> list:
     return [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
 
 
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -222,6 +227,7 @@ def test_the_objects_are_bound_in_a_naming_service(tmp_path, stubs):
                               "-ORBendPoint", f"giop:tcp:127.0.0.1:{port}"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_tool_env())
     try:
+        _wait_for(lambda: _listening(port), "omniNames", names)
         naming = f"corbaloc::127.0.0.1:{port}/NameService"
         url = f"corbaname::127.0.0.1:{port}#mciscript"
         with mci_serve(tmp_path, "--naming", naming) as (server, iors):
@@ -229,6 +235,13 @@ def test_the_objects_are_bound_in_a_naming_service(tmp_path, stubs):
             assert result["move"][0] == 0
             run = mci("run", "--remote", url, _program(tmp_path, "getManipInfo -> m\nprint m.type\n"))
             assert (run.returncode, run.stdout) == (0, "Panda\n"), run.stderr
+            # Naming the JARA Middle object itself: its Common is the one beside it, and SI units are spoken.
+            jara = mci("run", "--remote", f"{url}/JARA_Middle",
+                       _program(tmp_path, "servoON\ngetFeedbackPosJoint -> q\nprint q[1]\nmovePTPJointRel [0, 10, 0, 0, 0, 0, 0]\n"
+                                          "sync\ngetFeedbackPosJoint -> q\nprint q[1]\n"))
+            assert jara.returncode == 0, jara.stderr
+            before, after = map(float, jara.stdout.split())
+            assert after - before == pytest.approx(10.0)
         gone = mci("run", "--remote", url, _program(tmp_path, "servoON\n"))
         assert gone.returncode == 4
         assert url in gone.stderr

@@ -74,8 +74,9 @@ def _references(orb, target: str):
         context = found._narrow(CosNaming.NamingContext) if found._is_a(CosNaming.NamingContext._NP_RepositoryId) else None
         if context is not None:
             return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("Common", "Middle"))
-        base, _, last = target.rpartition("/") if "/" in target.split("#", 1)[-1] else (target.split("#")[0] + "#", "", target.split("#", 1)[-1])
-        sibling = (base + "/" if _ else base) + last.replace("Middle", "Common")
+        address, _, name = target.partition("#")
+        *context_path, last = name.split("/")
+        sibling = f"{address}#{'/'.join([*context_path, last.replace('Middle', 'Common')])}"
         return orb.string_to_object(sibling), found
     except CosNaming.NamingContext.NotFound:
         raise RemoteError(f"{target}: the naming context has no Common and Middle objects") from None
