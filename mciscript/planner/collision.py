@@ -183,27 +183,51 @@ class CollisionModel:
         segment, f = 0, 0.0  # where along the path: a fraction f of the segment from knot `segment`
         d = self._distances_at(joints, segment, f)
         limit = np.minimum(self.margin, d - START_TOLERANCE)  # already closer at the start: no closer
+        # Broad phase: a pair whose clearance at the start exceeds all it can travel along the
+        # path stays clear throughout and never limits a step (its reach is past the end); it is
+        # left out of the distance calls for this path (its last distance stands, above its limit).
+        safe = np.flatnonzero(d - travel[-1] > limit + RESOLUTION)
+        for p in safe:
+            self.geometry_data.deactivateCollisionPair(int(p))
+        try:
+            active = [int(p) for p in np.flatnonzero(d - travel[-1] <= limit + RESOLUTION)]
+            return self._walk(joints, positions, travel, d, limit, active)
+        finally:
+            for p in safe:
+                self.geometry_data.activateCollisionPair(int(p))
+
+    def _walk(self, joints, positions, travel, d, limit, active) -> Collision | None:
+        segment, f = 0, 0.0
+        d = d.copy()
+        results = self.geometry_data.distanceResults
+        last = len(positions) - 1
         for _ in range(MAX_CHECKS):
             segment, f = _advance(travel, segment, f, np.maximum(d - limit, RESOLUTION))
-            d = self._distances_at(joints, segment, f)
+            self._place(joints, segment, f)
+            for p in active:
+                d[p] = results[p].min_distance
             close = d < limit
             if close.any():
                 worst = int(np.argmax(close))
                 a, b = self.pairs[worst]
-                s = positions[segment] + f * (positions[min(segment + 1, len(knots) - 1)] - positions[segment])
+                s = positions[segment] + f * (positions[min(segment + 1, last)] - positions[segment])
                 return Collision(float(s), self.names[a], self.names[b], float(d[worst]) * 1000.0, self.margin * 1000.0)
-            if segment >= len(knots) - 1:
+            if segment >= last:
                 return None
         raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
 
     def _distances_at(self, joints: np.ndarray, segment: int, f: float) -> np.ndarray:
+        self._place(joints, segment, f)
+        return np.fromiter((r.min_distance for r in self.geometry_data.distanceResults), float, len(self.pairs))
+
+    def _place(self, joints: np.ndarray, segment: int, f: float) -> None:
+        """The distances of the active pairs at a point of the path, into geometry_data."""
         q = np.zeros(self.model.nq)
         if segment >= len(joints) - 1:
             q[self.index] = joints[-1]
         else:
             q[self.index] = joints[segment] + f * (joints[segment + 1] - joints[segment])
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
-        return np.fromiter((r.min_distance for r in self.geometry_data.distanceResults), float, len(self.pairs))
 
 
 def _advance(travel: np.ndarray, segment: int, f: float, budget: np.ndarray) -> tuple[int, float]:

@@ -175,8 +175,28 @@ class ArmKinematics:
         joint_ids = sorted(self.model.getJointId(j.urdf_name) for j in self.profile.joints)
         points = [self.data.oMi[i].translation.copy() for i in joint_ids]
         points.append(self.data.oMf[self.flange].translation.copy())
-        reach = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:]))
-        return points[0], reach
+        segments = [float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:])]
+        # Per joint (profile order): the length of the chain from its origin to the flange, which
+        # no point of the flange can be farther from its axis (None: a prismatic joint stretches it).
+        revolute = all("P" not in self.model.joints[i].shortname() for i in joint_ids)
+        serial = all(self.model.parents[b] == a for a, b in zip(joint_ids, joint_ids[1:]))
+        self._arm_lengths = None
+        if revolute and serial:
+            beyond = {joint: sum(segments[k:]) for k, joint in enumerate(joint_ids)}
+            self._arm_lengths = np.array([beyond[self.model.getJointId(j.urdf_name)] for j in self.profile.joints])
+        return points[0], sum(segments)
+
+    def travel_bound(self, start_deg, end_deg, tool: HgMatrix) -> float | None:
+        """A bound (mm) on how far the control point can be from where it starts or ends, along
+        the straight joint-space line from start to end: each joint turning by dq moves a point at
+        most |dq| times the point's distance from its axis, which the chain's length from that
+        joint to the flange (and the tool's offset) bounds. None when the arm has a prismatic
+        joint or is not one chain."""
+        if self._arm_lengths is None:
+            return None
+        turns = np.radians(np.abs(np.subtract(end_deg, start_deg)))
+        offset = math.hypot(*to_se3(tool).translation)
+        return float(turns @ (self._arm_lengths + offset)) * 1000.0
 
     # ---- conversions between the profile's joint order (degrees) and Pinocchio's q ----------
 

@@ -24,6 +24,8 @@ from mciscript.profile import RobotProfile
 
 # How finely a PTP move's control-point path is sampled for the Cartesian soft limits.
 PTP_SAMPLES = 40
+# Before sampling, a PTP move is proven inside the box on at most this many pieces (a power of 2).
+BOX_PIECES = 8
 # Along a linear path: IK every `linear_step` mm (profile) and at most every this many degrees.
 LINEAR_STEP_DEGREES = 1.0
 MAX_LINEAR_SAMPLES = 5000
@@ -127,12 +129,17 @@ class Planner:
 
     def _check_ptp_box(self, path: JointPath, settings) -> None:
         """The Cartesian soft limits at PTP_SAMPLES points of the move, checked in one batch;
-        the points are walked one by one only when one is outside (for the message)."""
+        the points are walked one by one only when one is outside (for the message). First a bound:
+        no point of the move is farther than half the control point's travel bound from the start
+        (first half) or the end (second half), so when both ends are that far inside the box, so
+        is every point, and the samples would all pass."""
+        box = settings.soft_limit_cartesian
+        if self._ptp_inside_box(path, settings):
+            return
         s = np.arange(PTP_SAMPLES + 1) / PTP_SAMPLES
         start, end = np.array(path.start), np.array(path.end)
         points = self.kinematics.control_point_positions(start + np.outer(s, end - start), settings.base_offset,
                                                          settings.control_point_offset)
-        box = settings.soft_limit_cartesian
         lower = np.array([limit.lower for limit in box]) - 1e-9
         upper = np.array([limit.upper for limit in box]) + 1e-9
         if bool(((points >= lower) & (points <= upper)).all()):
@@ -140,6 +147,37 @@ class Planner:
         watch = BoxWatch(self, box, tuple(points[0]))
         for i in range(1, PTP_SAMPLES + 1):
             watch.check(tuple(float(v) for v in points[i]), f"{format_number(100 * s[i])} % along the move")
+
+    def _ptp_inside_box(self, path: JointPath, settings) -> bool:
+        """True when every point of the move is proven inside the Cartesian box: a piece of the
+        move is, when both its ends are inside by half the bound on the control point's travel
+        along it (kinematics.travel_bound); a piece that is not is halved, up to BOX_PIECES pieces.
+        False: not proven (the samples decide)."""
+        kin, box = self.kinematics, settings.soft_limit_cartesian
+        base, tool = settings.base_offset, settings.control_point_offset
+        start, end = np.array(path.start), np.array(path.end)
+        travel = kin.travel_bound(start, end, tool)
+        if travel is None:
+            return False
+        ends = {}
+
+        def point(s: float):
+            found = ends.get(s)
+            if found is None:
+                found = ends[s] = kin.control_point(tuple(start + s * (end - start)), base, tool).translation
+            return found
+
+        pieces = [(0.0, 1.0)]
+        while pieces:
+            a, b = pieces.pop()
+            half = travel * (b - a) / 2.0 + 1e-6
+            if all(limit.lower + half <= v <= limit.upper - half
+                   for s in (a, b) for v, limit in zip(point(s), box)):
+                continue
+            if b - a <= 1.0 / BOX_PIECES + 1e-12:
+                return False
+            pieces += [(a, (a + b) / 2.0), ((a + b) / 2.0, b)]
+        return True
 
     # ---- linear ---------------------------------------------------------------------------------
 
