@@ -78,6 +78,7 @@ class Planner:
         self.kinematics = ArmKinematics(profile)
         self.collisions = CollisionModel(profile, fixed_boxes, profile.planner.collision_margin)
         self._refused: dict[tuple, str] = {}  # recent linear moves refused, by (start, target, settings)
+        self._planned: dict[tuple, Plan] = {}  # recent linear plans (immutable), by the same key
 
     # ---- feedback ---------------------------------------------------------------------------
 
@@ -182,19 +183,23 @@ class Planner:
     # ---- linear ---------------------------------------------------------------------------------
 
     def linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings) -> Plan:
-        """A straight line to target, checked all along; a refusal is remembered, so that a loop
-        of tries of the same move is refused at once."""
+        """A straight line to target, checked all along; a refusal and a plan are remembered (a
+        plan depends only on the start, the target, the settings and the planner's scene), so that
+        a loop of tries of the same move (queued and stopped, or refused) is answered at once."""
         key = (tuple(start), target, settings)
         refused = self._refused.get(key)
         if refused is not None:
             raise PlanError(refused)
+        planned = self._planned.get(key)
+        if planned is not None:
+            return planned
         try:
-            return self._collision_checked(self._linear(start, target, settings), settings)
+            plan = self._collision_checked(self._linear(start, target, settings), settings)
         except PlanError as e:
-            if len(self._refused) >= 64:
-                self._refused.pop(next(iter(self._refused)))
-            self._refused[key] = str(e)
+            _remember(self._refused, key, str(e))
             raise
+        _remember(self._planned, key, plan, 16)
+        return plan
 
     def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings) -> Plan:
         kin = self.kinematics
@@ -337,6 +342,13 @@ class BoxWatch:
             self.inside = True
         elif self.inside:
             self.planner._check_point_in_box(point, self.box, where)
+
+
+def _remember(memo: dict, key, value, size: int = 64) -> None:
+    """Keep value under key, the oldest entry dropped beyond size."""
+    if len(memo) >= size:
+        memo.pop(next(iter(memo)))
+    memo[key] = value
 
 
 def _along(length: float, angle: float, s: float) -> str:
