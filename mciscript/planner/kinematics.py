@@ -277,8 +277,7 @@ class ArmKinematics:
     def manipulability(self, joints_deg) -> float:
         """sqrt(det(J Jᵀ)) of the joints IK moves (the redundant joint held), in m-rad units."""
         q = self._q(joints_deg)
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)
-        J = J[:, self._free_columns(True)]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
         with np.errstate(divide="ignore", invalid="ignore"):  # exactly singular: det is 0, not a warning
             determinant = float(np.linalg.det(J @ J.T))
         return math.sqrt(determinant) if determinant > 0.0 else 0.0
@@ -420,10 +419,16 @@ class ArmKinematics:
         """The joints for a pose a small step from the previous one, solved from there only
         (a path must not jump to another solution); None when that fails."""
         flange_target = to_se3(base).actInv(to_se3(target.carPos)) * to_se3(tool).inverse()
+        elbow = None if target.elbow is FREE else float(target.elbow)
+        return self.track_flange(flange_target, previous_deg, elbow)
+
+    def track_flange(self, flange_target: pin.SE3, previous_deg, elbow: float | None) -> tuple[float, ...] | None:
+        """track, for a flange pose (Pinocchio's units) and the redundant joint's angle (degrees;
+        None: where it is)."""
         q = self._q(previous_deg)
         held = None
         if self.redundant is not None:
-            held = math.radians(float(target.elbow)) if target.elbow is not FREE else q[self.index[self.redundant]]
+            held = math.radians(elbow) if elbow is not None else q[self.index[self.redundant]]
             q[self.index[self.redundant]] = held
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
@@ -490,7 +495,7 @@ class ArmKinematics:
         err = pin.log6(data.oMf[fid].actInv(target)).vector
         cost = float(err @ err)
         damping = INITIAL_DAMPING
-        eye = np.eye(6)
+        eye = _EYE6
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         checkpoint = cost
         for iteration in range(1, budget + 1):
@@ -528,6 +533,9 @@ class ArmKinematics:
                     break
                 pin.framesForwardKinematics(model, data, q)
         return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+
+
+_EYE6 = np.eye(6)
 
 
 def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:

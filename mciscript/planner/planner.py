@@ -17,7 +17,7 @@ import pinocchio as pin
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
 from mciscript.planner.collision import CollisionModel
-from mciscript.planner.kinematics import ArmKinematics
+from mciscript.planner.kinematics import ArmKinematics, to_se3
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.planner.timing import PathLimits, TimingLaw
 from mciscript.profile import RobotProfile
@@ -228,20 +228,30 @@ class Planner:
         samples = [tuple(start)]
         previous = tuple(start)
         box = BoxWatch(self, settings.soft_limit_cartesian, p0)
+        # The line's poses as _interpolate gives them, built once per sample straight into the
+        # flange pose tracked (the same numbers as through HgMatrix and to_se3).
+        ra = np.array(start_pose.rotation)
+        turn = pin.log3(ra.T @ np.array(target.carPos.rotation))
+        base_se3, tool_inverse = to_se3(base), to_se3(tool).inverse()
+        joint_limits, min_manipulability = settings.soft_limit_joint, self.profile.planner.min_manipulability
         for i in range(1, n + 1):
             s = i / n
-            pose = CarPosWithElbow(_interpolate(start_pose, target.carPos, s), elbow0 + (elbow1 - elbow0) * s, 0)
-            where = _along(length, angle, s)
-            joints = kin.track(pose, previous, base, tool)
+            xyz = tuple(p + (q - p) * s for p, q in zip(p0, p1))
+            rotation = np.array([[float(v) for v in row] for row in ra @ pin.exp3(s * turn)])
+            flange = base_se3.actInv(pin.SE3(rotation, np.array(xyz) / 1000.0)) * tool_inverse
+            joints = kin.track_flange(flange, previous, None if redundant is None else elbow0 + (elbow1 - elbow0) * s)
             if joints is None:
-                raise PlanError(f"the straight line leaves the arm's reach {where}")
-            self._check_joint_limits(joints, settings.soft_limit_joint, where)
-            box.check(pose.carPos.translation, where)
-            if kin.manipulability(joints) < self.profile.planner.min_manipulability:
-                raise PlanError(f"the straight line passes through a singularity {where}")
+                raise PlanError(f"the straight line leaves the arm's reach {_along(length, angle, s)}")
+            for q, limit in zip(joints, joint_limits):
+                if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
+                    self._check_joint_limits(joints, joint_limits, _along(length, angle, s))
+            box.check(xyz, s, length, angle)
+            if kin.manipulability(joints) < min_manipulability:
+                raise PlanError(f"the straight line passes through a singularity {_along(length, angle, s)}")
             jump = max(abs(a - b) for a, b in zip(joints, previous))
             if jump > MAX_JOINT_JUMP:
-                raise PlanError(f"the arm would have to change its configuration {where} (a joint jumps {format_number(jump)} degrees)")
+                raise PlanError(f"the arm would have to change its configuration {_along(length, angle, s)} "
+                                f"(a joint jumps {format_number(jump)} degrees)")
             samples.append(joints)
             previous = joints
         path = SampledPath(tuple(samples))
@@ -337,11 +347,13 @@ class BoxWatch:
     def _inside(self, point) -> bool:
         return all(limit.lower - 1e-9 <= v <= limit.upper + 1e-9 for v, limit in zip(point, self.box))
 
-    def check(self, point, where: str) -> None:
+    def check(self, point, where, length: float = 0.0, angle: float = 0.0) -> None:
+        """where: a text, or s along a linear path of that length and angle (the text made only
+        for a message)."""
         if self._inside(point):
             self.inside = True
         elif self.inside:
-            self.planner._check_point_in_box(point, self.box, where)
+            self.planner._check_point_in_box(point, self.box, where if isinstance(where, str) else _along(length, angle, where))
 
 
 def _remember(memo: dict, key, value, size: int = 64) -> None:
