@@ -53,6 +53,7 @@ def linear_run_time(repeats: int) -> float:
     controller.servoON()
     times = []
     for _ in range(repeats + 1):
+        controller.planner.forget_plans()  # the same move again: planned, not remembered
         t0 = time.perf_counter()
         assert controller.moveLinearCartesianRel(LINE_100).id == 0
         clock.drain()
@@ -77,6 +78,7 @@ def plan_time(controller: Controller, command: str, argument, repeats: int) -> f
     method = getattr(controller, command)
 
     def queue_one():
+        controller.planner.forget_plans()  # a linear move is remembered: each one planned here
         rid = method(argument)
         assert rid.id == 0, rid
         controller.stop()  # nothing has started: the queue is emptied at once
@@ -119,7 +121,7 @@ def preflight_cost(repeats: int, baseline: float) -> None:
     cases = [
         ("movePTPJointAbs", lambda: planner.ptp_joint(READY, JOINT_TARGET, settings)),
         ("movePTPCartesianAbs", lambda: planner.ptp_cartesian(READY, POSE, settings)),
-        ("moveLinearCartesianAbs", lambda: planner.linear(READY, POSE, settings)),
+        ("moveLinearCartesianAbs", lambda: (planner.forget_plans(), planner.linear(READY, POSE, settings))[1]),
     ]
     print("collision pre-flight per queued motion (the check alone):")
     for command, plan in cases:

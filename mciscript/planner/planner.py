@@ -80,6 +80,11 @@ class Planner:
         self._refused: dict[tuple, str] = {}  # recent linear moves refused, by (start, target, settings)
         self._planned: dict[tuple, Plan] = {}  # recent linear plans (immutable), by the same key
 
+    def forget_plans(self) -> None:
+        """Drop the remembered linear plans and refusals (a benchmark measures planning itself)."""
+        self._planned.clear()
+        self._refused.clear()
+
     # ---- feedback ---------------------------------------------------------------------------
 
     def pose(self, joints, settings) -> CarPosWithElbow:
