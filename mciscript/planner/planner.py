@@ -17,13 +17,15 @@ import pinocchio as pin
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
 from mciscript.planner.collision import CollisionModel
-from mciscript.planner.kinematics import ArmKinematics
+from mciscript.planner.kinematics import ArmKinematics, to_se3
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.planner.timing import PathLimits, TimingLaw
 from mciscript.profile import RobotProfile
 
 # How finely a PTP move's control-point path is sampled for the Cartesian soft limits.
 PTP_SAMPLES = 40
+# Before sampling, a PTP move is proven inside the box on at most this many pieces (a power of 2).
+BOX_PIECES = 8
 # Along a linear path: IK every `linear_step` mm (profile) and at most every this many degrees.
 LINEAR_STEP_DEGREES = 1.0
 MAX_LINEAR_SAMPLES = 5000
@@ -76,6 +78,12 @@ class Planner:
         self.kinematics = ArmKinematics(profile)
         self.collisions = CollisionModel(profile, fixed_boxes, profile.planner.collision_margin)
         self._refused: dict[tuple, str] = {}  # recent linear moves refused, by (start, target, settings)
+        self._planned: dict[tuple, Plan] = {}  # recent linear plans (immutable), by the same key
+
+    def forget_plans(self) -> None:
+        """Drop the remembered linear plans and refusals (a benchmark measures planning itself)."""
+        self._planned.clear()
+        self._refused.clear()
 
     # ---- feedback ---------------------------------------------------------------------------
 
@@ -127,12 +135,17 @@ class Planner:
 
     def _check_ptp_box(self, path: JointPath, settings) -> None:
         """The Cartesian soft limits at PTP_SAMPLES points of the move, checked in one batch;
-        the points are walked one by one only when one is outside (for the message)."""
+        the points are walked one by one only when one is outside (for the message). First a bound:
+        no point of the move is farther than half the control point's travel bound from the start
+        (first half) or the end (second half), so when both ends are that far inside the box, so
+        is every point, and the samples would all pass."""
+        box = settings.soft_limit_cartesian
+        if self._ptp_inside_box(path, settings):
+            return
         s = np.arange(PTP_SAMPLES + 1) / PTP_SAMPLES
         start, end = np.array(path.start), np.array(path.end)
         points = self.kinematics.control_point_positions(start + np.outer(s, end - start), settings.base_offset,
                                                          settings.control_point_offset)
-        box = settings.soft_limit_cartesian
         lower = np.array([limit.lower for limit in box]) - 1e-9
         upper = np.array([limit.upper for limit in box]) + 1e-9
         if bool(((points >= lower) & (points <= upper)).all()):
@@ -141,22 +154,57 @@ class Planner:
         for i in range(1, PTP_SAMPLES + 1):
             watch.check(tuple(float(v) for v in points[i]), f"{format_number(100 * s[i])} % along the move")
 
+    def _ptp_inside_box(self, path: JointPath, settings) -> bool:
+        """True when every point of the move is proven inside the Cartesian box: a piece of the
+        move is, when both its ends are inside by half the bound on the control point's travel
+        along it (kinematics.travel_bound); a piece that is not is halved, up to BOX_PIECES pieces.
+        False: not proven (the samples decide)."""
+        kin, box = self.kinematics, settings.soft_limit_cartesian
+        base, tool = settings.base_offset, settings.control_point_offset
+        start, end = np.array(path.start), np.array(path.end)
+        travel = kin.travel_bound(start, end, tool)
+        if travel is None:
+            return False
+        ends = {}
+
+        def point(s: float):
+            found = ends.get(s)
+            if found is None:
+                found = ends[s] = kin.control_point(tuple(start + s * (end - start)), base, tool).translation
+            return found
+
+        pieces = [(0.0, 1.0)]
+        while pieces:
+            a, b = pieces.pop()
+            half = travel * (b - a) / 2.0 + 1e-6
+            if all(limit.lower + half <= v <= limit.upper - half
+                   for s in (a, b) for v, limit in zip(point(s), box)):
+                continue
+            if b - a <= 1.0 / BOX_PIECES + 1e-12:
+                return False
+            pieces += [(a, (a + b) / 2.0), ((a + b) / 2.0, b)]
+        return True
+
     # ---- linear ---------------------------------------------------------------------------------
 
     def linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings) -> Plan:
-        """A straight line to target, checked all along; a refusal is remembered, so that a loop
-        of tries of the same move is refused at once."""
+        """A straight line to target, checked all along; a refusal and a plan are remembered (a
+        plan depends only on the start, the target, the settings and the planner's scene), so that
+        a loop of tries of the same move (queued and stopped, or refused) is answered at once."""
         key = (tuple(start), target, settings)
         refused = self._refused.get(key)
         if refused is not None:
             raise PlanError(refused)
+        planned = self._planned.get(key)
+        if planned is not None:
+            return planned
         try:
-            return self._collision_checked(self._linear(start, target, settings), settings)
+            plan = self._collision_checked(self._linear(start, target, settings), settings)
         except PlanError as e:
-            if len(self._refused) >= 64:
-                self._refused.pop(next(iter(self._refused)))
-            self._refused[key] = str(e)
+            _remember(self._refused, key, str(e))
             raise
+        _remember(self._planned, key, plan, 16)
+        return plan
 
     def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings) -> Plan:
         kin = self.kinematics
@@ -185,20 +233,30 @@ class Planner:
         samples = [tuple(start)]
         previous = tuple(start)
         box = BoxWatch(self, settings.soft_limit_cartesian, p0)
+        # The line's poses as _interpolate gives them, built once per sample straight into the
+        # flange pose tracked (the same numbers as through HgMatrix and to_se3).
+        ra = np.array(start_pose.rotation)
+        turn = pin.log3(ra.T @ np.array(target.carPos.rotation))
+        base_se3, tool_inverse = to_se3(base), to_se3(tool).inverse()
+        joint_limits, min_manipulability = settings.soft_limit_joint, self.profile.planner.min_manipulability
         for i in range(1, n + 1):
             s = i / n
-            pose = CarPosWithElbow(_interpolate(start_pose, target.carPos, s), elbow0 + (elbow1 - elbow0) * s, 0)
-            where = _along(length, angle, s)
-            joints = kin.track(pose, previous, base, tool)
+            xyz = tuple(p + (q - p) * s for p, q in zip(p0, p1))
+            rotation = np.array([[float(v) for v in row] for row in ra @ pin.exp3(s * turn)])
+            flange = base_se3.actInv(pin.SE3(rotation, np.array(xyz) / 1000.0)) * tool_inverse
+            joints = kin.track_flange(flange, previous, None if redundant is None else elbow0 + (elbow1 - elbow0) * s)
             if joints is None:
-                raise PlanError(f"the straight line leaves the arm's reach {where}")
-            self._check_joint_limits(joints, settings.soft_limit_joint, where)
-            box.check(pose.carPos.translation, where)
-            if kin.manipulability(joints) < self.profile.planner.min_manipulability:
-                raise PlanError(f"the straight line passes through a singularity {where}")
+                raise PlanError(f"the straight line leaves the arm's reach {_along(length, angle, s)}")
+            for q, limit in zip(joints, joint_limits):
+                if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
+                    self._check_joint_limits(joints, joint_limits, _along(length, angle, s))
+            box.check(xyz, s, length, angle)
+            if kin.manipulability(joints) < min_manipulability:
+                raise PlanError(f"the straight line passes through a singularity {_along(length, angle, s)}")
             jump = max(abs(a - b) for a, b in zip(joints, previous))
             if jump > MAX_JOINT_JUMP:
-                raise PlanError(f"the arm would have to change its configuration {where} (a joint jumps {format_number(jump)} degrees)")
+                raise PlanError(f"the arm would have to change its configuration {_along(length, angle, s)} "
+                                f"(a joint jumps {format_number(jump)} degrees)")
             samples.append(joints)
             previous = joints
         path = SampledPath(tuple(samples))
@@ -294,11 +352,20 @@ class BoxWatch:
     def _inside(self, point) -> bool:
         return all(limit.lower - 1e-9 <= v <= limit.upper + 1e-9 for v, limit in zip(point, self.box))
 
-    def check(self, point, where: str) -> None:
+    def check(self, point, where, length: float = 0.0, angle: float = 0.0) -> None:
+        """where: a text, or s along a linear path of that length and angle (the text made only
+        for a message)."""
         if self._inside(point):
             self.inside = True
         elif self.inside:
-            self.planner._check_point_in_box(point, self.box, where)
+            self.planner._check_point_in_box(point, self.box, where if isinstance(where, str) else _along(length, angle, where))
+
+
+def _remember(memo: dict, key, value, size: int = 64) -> None:
+    """Keep value under key, the oldest entry dropped beyond size."""
+    if len(memo) >= size:
+        memo.pop(next(iter(memo)))
+    memo[key] = value
 
 
 def _along(length: float, angle: float, s: float) -> str:
