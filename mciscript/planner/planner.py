@@ -61,7 +61,7 @@ def timed(velocity: float, accel_time: float, what: str) -> PathLimits:
 class Plan:
     path: JointPath | SampledPath
     limits: PathLimits | None  # None: the arm is already there
-    kind: str  # "ptp" or "linear"
+    kind: str  # "ptp", "linear" or "circular"
 
     @property
     def target(self) -> tuple[float, ...]:
@@ -158,20 +158,22 @@ class Planner:
             self._refused[key] = str(e)
             raise
 
-    def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings) -> Plan:
+    def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings, cartesian=None) -> Plan:
+        """cartesian: the control point's path from the start to target, a StraightLine when None (a
+        circular move gives its arc: mciscript/planner/circular.py)."""
         kin = self.kinematics
         base, tool = settings.base_offset, settings.control_point_offset
         start_pose = kin.control_point(start, base, tool)
         self._check_point_in_box(target.carPos.translation, settings.soft_limit_cartesian, "the target")
-        p0, p1 = start_pose.translation, target.carPos.translation
-        length = math.dist(p0, p1)
-        angle = _rotation_angle(start_pose, target.carPos)
+        cartesian = cartesian or StraightLine(start_pose, target.carPos)
+        p0 = start_pose.translation
+        length, angle = cartesian.length, cartesian.angle
         self.check_struct_flag(target.structFlag)
         # A linear move keeps the branch; label bits (a joint's sign, say) come out as the line
         # takes them.
         if kin.struct_bits and target.structFlag and (target.structFlag ^ kin.struct_flag(start)) & ~kin.label_mask:
             raise PlanError(
-                f"a linear move cannot change the arm's configuration: it starts with structFlag="
+                f"a {cartesian.kind} move cannot change the arm's configuration: it starts with structFlag="
                 f"{kin.struct_flag(start)}, the target asks for {target.structFlag}"
             )
         redundant = kin.redundant
@@ -181,34 +183,34 @@ class Planner:
         steps = (length / self.profile.planner.linear_step, angle / LINEAR_STEP_DEGREES, abs(elbow1 - elbow0) / LINEAR_STEP_DEGREES)
         n = max(1, math.ceil(max(steps)))
         if n > MAX_LINEAR_SAMPLES:
-            raise PlanError(f"the linear path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
+            raise PlanError(f"the {cartesian.kind} path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
         samples = [tuple(start)]
         previous = tuple(start)
         box = BoxWatch(self, settings.soft_limit_cartesian, p0)
         for i in range(1, n + 1):
             s = i / n
-            pose = CarPosWithElbow(_interpolate(start_pose, target.carPos, s), elbow0 + (elbow1 - elbow0) * s, 0)
+            pose = CarPosWithElbow(cartesian.at(s), elbow0 + (elbow1 - elbow0) * s, 0)
             where = _along(length, angle, s)
             joints = kin.track(pose, previous, base, tool)
             if joints is None:
-                raise PlanError(f"the straight line leaves the arm's reach {where}")
+                raise PlanError(f"the {cartesian.noun} leaves the arm's reach {where}")
             self._check_joint_limits(joints, settings.soft_limit_joint, where)
             box.check(pose.carPos.translation, where)
             if kin.manipulability(joints) < self.profile.planner.min_manipulability:
-                raise PlanError(f"the straight line passes through a singularity {where}")
+                raise PlanError(f"the {cartesian.noun} passes through a singularity {where}")
             jump = max(abs(a - b) for a, b in zip(joints, previous))
             if jump > MAX_JOINT_JUMP:
                 raise PlanError(f"the arm would have to change its configuration {where} (a joint jumps {format_number(jump)} degrees)")
             samples.append(joints)
             previous = joints
         path = SampledPath(tuple(samples))
-        limits = self._linear_limits(length, angle, samples, settings)
+        limits = self._linear_limits(length, angle, samples, settings, f"{cartesian.kind} move")
         if limits is None:  # nothing moves: the arm is there already
-            return Plan(path, None, "linear")
+            return Plan(path, None, cartesian.kind)
         self._check_joint_speeds(samples, limits.velocity, settings, length, angle)
-        return Plan(path, limits, "linear")
+        return Plan(path, limits, cartesian.kind)
 
-    def _linear_limits(self, length: float, angle: float, samples, settings) -> PathLimits | None:
+    def _linear_limits(self, length: float, angle: float, samples, settings, what: str = "linear move") -> PathLimits | None:
         ratio = settings.speed_ratio_cartesian / 100.0
         speed = settings.max_speed_cartesian
         velocity = math.inf
@@ -224,8 +226,8 @@ class Planner:
                 for a, b, vmax in zip(samples[i - 1], samples[i], settings.max_speed_joint):
                     if abs(b - a) > 1e-12:
                         velocity = min(velocity, vmax * joint_ratio / (abs(b - a) * n))
-            return timed(velocity, settings.accel_time_joint, "linear move") if math.isfinite(velocity) else None
-        return timed(velocity, settings.accel_time_cartesian, "linear move")
+            return timed(velocity, settings.accel_time_joint, what) if math.isfinite(velocity) else None
+        return timed(velocity, settings.accel_time_cartesian, what)
 
     def _check_joint_speeds(self, samples, path_velocity: float, settings, length: float, angle: float) -> None:
         """ṡ · dq/ds must stay within every joint's speed limit all along the path."""
@@ -243,9 +245,10 @@ class Planner:
 
     # ---- checks ------------------------------------------------------------------------------------
 
-    def _collision_checked(self, plan: Plan, settings) -> Plan:
+    def _collision_checked(self, plan: Plan, settings, where_at=None) -> Plan:
         """The collision pre-flight (planner/collision.py): the plan, or a PlanError naming the links
-        and where along the path (mm or degrees of a linear move, % of a PTP move)."""
+        and where along the path (mm or degrees of a linear move, % of a PTP move; where_at(s)
+        says it for another path)."""
         if plan.limits is None:  # nothing moves
             return plan
         path = plan.path
@@ -255,7 +258,9 @@ class Planner:
             raise PlanError("the path is too long to check for collisions") from None
         if hit is None:
             return plan
-        if plan.kind == "linear":
+        if where_at is not None:
+            where = where_at(hit.s)
+        elif plan.kind == "linear":
             start, end = (self.kinematics.control_point(q, settings.base_offset, settings.control_point_offset) for q in (path.start, path.end))
             where = _along(math.dist(start.translation, end.translation), _rotation_angle(start, end), hit.s)
         else:
@@ -315,6 +320,29 @@ def _rotation_angle(a: HgMatrix, b: HgMatrix) -> float:
     ra, rb = a.rotation, b.rotation
     trace = sum(ra[k][i] * rb[k][i] for i in range(3) for k in range(3))
     return math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1.0) / 2.0))))
+
+
+@dataclass(frozen=True)
+class StraightLine:
+    """The control point's path of a linear move; an arc (circular.py) has the same members."""
+
+    start: HgMatrix
+    end: HgMatrix
+    kind = "linear"  # for messages: "the linear path", "a linear move"
+    noun = "straight line"
+
+    @property
+    def length(self) -> float:
+        """mm"""
+        return math.dist(self.start.translation, self.end.translation)
+
+    @property
+    def angle(self) -> float:
+        """degrees the orientation turns"""
+        return _rotation_angle(self.start, self.end)
+
+    def at(self, s: float) -> HgMatrix:
+        return _interpolate(self.start, self.end, s)
 
 
 def _interpolate(a: HgMatrix, b: HgMatrix, s: float) -> HgMatrix:
