@@ -1,9 +1,10 @@
-"""The command table: the single source of truth for the 39 MCI commands.
+"""The command table: the single source of truth for the 44 MCI commands.
 
-Every command of the Middle level (30) and of the Common level (9) is declared
-here once, with its `in` and `out` parameters (IDL names and order, MCI types,
-NEDO units), the return codes the spec lists for it and an English
-description. The checker, the interpreter's dispatch, `mci commands`, the
+Every command of the Middle level (30 in both MCI revisions, 5 more in the
+JARA revision) and of the Common level (9) is declared here once, with the
+revisions that have it, its `in` and `out` parameters (IDL names and order,
+MCI types, NEDO units: the language's units in both revisions), the return
+codes the spec lists for it and an English description. The checker, the interpreter's dispatch, `mci commands`, the
 REPL's help and docs/commands.md are all derived from this table.
 """
 
@@ -41,6 +42,17 @@ class Param:
     description: str
 
 
+# The MCI revisions a command is in (mci-spec.md §1): the NEDO Middle IDL rev. 20100318 has 30
+# commands; the JARA one, rev. 20140205, has the same 30 and 5 more (circular moves and home).
+# The Common level's 9 are in both.
+BOTH_REVISIONS = "NEDO+JARA"
+JARA_ONLY = "JARA"
+REVISIONS: dict[str, str] = {
+    BOTH_REVISIONS: "NEDO 20100318 and JARA 20140205",
+    JARA_ONLY: "JARA 20140205 only",
+}
+
+
 @dataclass(frozen=True)
 class Command:
     name: str
@@ -51,6 +63,7 @@ class Command:
     returns: tuple[str, ...]  # return-code names the spec lists, OK first
     summary: str  # one line
     description: str  # a paragraph, written from the reference
+    revision: str = BOTH_REVISIONS  # a key of REVISIONS
 
     @property
     def is_motion(self) -> bool:
@@ -72,7 +85,7 @@ GROUPS: dict[str, tuple[str, str]] = {
     "servo": ("Servo", "Switch the servo of all axes on or off."),
     "alarm": ("Alarms", "Read and clear the alarms that stop the arm."),
     "feedback": ("Feedback and state", "Where the arm is, the controller's state, which robot it is."),
-    "setting": ("Settings", "Speeds, acceleration times, soft limits and offsets."),
+    "setting": ("Settings", "Speeds, acceleration times, soft limits, offsets and the home position."),
 }
 
 # What each return code means in general (per-command details are in the descriptions).
@@ -101,10 +114,11 @@ def _c(
     returns: tuple[str, ...],
     summary: str,
     description: str,
+    revision: str = BOTH_REVISIONS,
 ) -> Command:
     """Build a Command: return codes sorted OK, NG, STATUS_ERR, ...; description whitespace collapsed."""
     codes = tuple(sorted(set(returns), key=lambda code: -RETURN_CODES[code]))
-    return Command(name, level, group, inputs, outputs, codes, summary, " ".join(description.split()))
+    return Command(name, level, group, inputs, outputs, codes, summary, " ".join(description.split()), revision)
 
 
 _GETTER = ("OK", "NG")
@@ -450,6 +464,93 @@ _MIDDLE = (
     ),
 )
 
+_CAR_POINT_R_ABS = _p(
+    "carPointR", "CarPosWithElbow", "mm, degree",
+    "via pose, robot frame: the arc passes through its position (its orientation is not used)",
+)
+_CAR_POINT_T_ABS = _p("carPointT", "CarPosWithElbow", "mm, degree", "absolute target pose of the control point, robot frame")
+_CAR_POINT_R_REL = _p(
+    "carPointR", "CarPosWithElbow", "mm, degree",
+    "via pose as an increment relative to the start of the motion (its orientation is not used)",
+)
+_CAR_POINT_T_REL = _p("carPointT", "CarPosWithElbow", "mm, degree", "target as an increment relative to the start of the motion")
+_HOME = _p("jointPoint", "JointPos", "degree", "home angle per joint, J1, J2, ...")
+
+# The Middle commands that only the JARA revision has, at the end of its IDL as there.
+_JARA_MIDDLE = (
+    _c(
+        "moveCircularCartesianAbs", "Middle", "motion", (_CAR_POINT_R_ABS, _CAR_POINT_T_ABS), (), _MOTION,
+        "Move the control point on a circular arc through a via point to an absolute pose.",
+        """Checks, plans and queues a circular motion: the control point travels
+        on the circle through three positions, the start of the motion, the
+        position of carPointR and that of carPointT, leaving the start towards
+        carPointR and passing it on the way to carPointT; both are in the robot
+        frame (mm, degrees). The motion starts where the previous queued motion
+        ends, or at the current pose when the queue is empty. The orientation
+        turns from the start's to carPointT's on the same timing as the
+        position, as in a linear move: carPointR's orientation, elbow and
+        structFlag are not used (it must still be a valid pose), and carPointT's
+        elbow and structFlag count as in moveLinearCartesianAbs. The control
+        point moves along the arc no faster than the maximum Cartesian speeds
+        times the Cartesian speed ratio, on the linear moves' acceleration time
+        and timing law. Three positions that define no circle (two of them
+        less than 0.001 mm apart, or all three on one line) give VALUE_ERR, and
+        so does an arc that leaves the reach or the soft limits, passes through
+        a singularity, breaks a joint limit, would need more than the joint
+        speed limits or would bring the arm closer than the collision margin to
+        itself, the floor or a fixed obstacle, the comment saying where along
+        the arc (mm) and why; nothing is queued then. OK means accepted, not
+        arrived.""",
+        JARA_ONLY,
+    ),
+    _c(
+        "moveCircularCartesianRel", "Middle", "motion", (_CAR_POINT_R_REL, _CAR_POINT_T_REL), (), _MOTION,
+        "Move the control point on a circular arc through a via point, both given relative to the start.",
+        """Like moveCircularCartesianAbs, but carPointR and carPointT are both
+        increments from the start of the motion (the end of the previous queued
+        motion, or the current pose when the queue is empty), each composed with
+        it as moveLinearCartesianRel composes its increment: the translation is
+        added in the robot (base) frame and the rotation is applied about the
+        control point in the robot frame (R = R_delta * R_start). carPointT is
+        relative to the start, not to carPointR. The checks and the meaning of
+        OK are those of the absolute form.""",
+        JARA_ONLY,
+    ),
+    _c(
+        "setHome", "Middle", "setting", (_HOME,), (), _SETTER,
+        "Set the home position (joint angles) that goHome moves to.",
+        """Sets the home position as absolute joint angles, in degrees and in the
+        order J1, J2, ... A list of the wrong length, a value that is not finite
+        or an angle outside its joint's soft limit (getSoftLimitJoint) gives
+        VALUE_ERR, and the home stays as it was. A goHome already queued keeps
+        the home it was queued with.""",
+        JARA_ONLY,
+    ),
+    _c(
+        "getHome", "Middle", "setting", (), (_HOME,), _GETTER,
+        "Read the home position (joint angles) that goHome moves to.",
+        """Returns the home position in degrees, in the order J1, J2, ...: the
+        angles last given to setHome, or before that the start configuration of
+        the robot profile (its ready pose, where the arm stands when the
+        controller starts).""",
+        JARA_ONLY,
+    ),
+    _c(
+        "goHome", "Middle", "motion", (), (), _MOTION,
+        "Move to the home position by joint interpolation (PTP).",
+        """Queues a movePTPJointAbs to the home position as getHome reads it when
+        goHome is called: joint interpolation on the joint speed and
+        acceleration settings, with that command's checks and refusals. The
+        servo off gives NOT_SV_ON_ERR, an active alarm STATUS_ERR and a full
+        queue FULL_MOTION_QUEUE_ERR; a home outside joint soft limits set since
+        setHome, or a path that leaves the Cartesian soft limits or would bring
+        the arm closer than the collision margin to itself, the floor or a fixed
+        obstacle, gives VALUE_ERR and nothing is queued. OK means accepted, not
+        arrived.""",
+        JARA_ONLY,
+    ),
+)
+
 _COMMON = (
     _c(
         "clearAlarms", "Common", "alarm", (), (), _GETTER,
@@ -531,7 +632,7 @@ _COMMON = (
     ),
 )
 
-COMMANDS: dict[str, Command] = {cmd.name: cmd for cmd in _MIDDLE + _COMMON}
+COMMANDS: dict[str, Command] = {cmd.name: cmd for cmd in _MIDDLE + _JARA_MIDDLE + _COMMON}
 
 
 def lookup(name: str) -> Command | None:
@@ -587,6 +688,7 @@ def format_help(cmd: Command) -> str:
     lines = _wrap_tokens(_signature_tokens(cmd), width, "", "    ")
     lines += textwrap.wrap(cmd.summary, width)
     lines.append(f"{cmd.level} level, group {cmd.group} ({GROUPS[cmd.group][0]}).")
+    lines.append(f"MCI revision: {REVISIONS[cmd.revision]}.")
     lines.append("")
     lines += textwrap.wrap(cmd.description, width, break_on_hyphens=False)
     lines.append("")
@@ -605,18 +707,26 @@ def format_help(cmd: Command) -> str:
     return "\n".join(lines)
 
 
+def revision_note() -> tuple[str, str]:
+    """Which revisions the commands are in, for the listings: two lines."""
+    return (f"Every command is in both MCI revisions, {REVISIONS[BOTH_REVISIONS]},",
+            f"except those marked {REVISIONS[JARA_ONLY]}.")
+
+
 def format_listing() -> str:
-    """What `mci commands` prints: per group a heading, then two lines per
-    command (signature; return-code names), at most 100 columns."""
+    """What `mci commands` prints: the revision note, then per group a heading and two
+    lines per command (signature; the JARA-only mark and the return-code names), at most
+    100 columns."""
     width = 100
-    blocks: list[str] = []
+    blocks: list[str] = ["\n".join(revision_note())]
     for group, (title, note) in GROUPS.items():
         lines = _wrap_tokens(f"{title} ({group}): {note}".split(), width, "", "    ")
         for cmd in COMMANDS.values():
             if cmd.group != group:
                 continue
             lines += _wrap_tokens(_signature_tokens(cmd), width, "  ", "      ")
-            lines += _wrap_tokens(["returns", *cmd.returns], width, "      ", "        ")
+            mark = [f"{REVISIONS[cmd.revision]};"] if cmd.revision != BOTH_REVISIONS else []
+            lines += _wrap_tokens([*mark, "returns", *cmd.returns], width, "      ", "        ")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks)
 
@@ -629,6 +739,8 @@ def markdown_reference() -> str:
         "",
         "This page is generated from `mciscript/commands.py` by `markdown_reference()`, "
         "so change the table there and regenerate the page rather than editing it.",
+        "",
+        " ".join(revision_note()),
     ]
     for group, (title, note) in GROUPS.items():
         out += ["", f"## {title}", "", note]
@@ -636,7 +748,8 @@ def markdown_reference() -> str:
             if cmd.group != group:
                 continue
             out += ["", f"### {cmd.name}", "", f"`{format_signature(cmd)}`", ""]
-            out += [f"{cmd.level} level. {cmd.summary}", "", cmd.description, ""]
+            revision = f" MCI revision: {REVISIONS[cmd.revision]}." if cmd.revision != BOTH_REVISIONS else ""
+            out += [f"{cmd.level} level.{revision} {cmd.summary}", "", cmd.description, ""]
             params = [("in", p) for p in cmd.inputs] + [("out", p) for p in cmd.outputs]
             if params:
                 out += ["| Parameter | In/out | Type | Unit | Description |", "|---|---|---|---|---|"]

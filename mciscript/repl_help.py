@@ -175,6 +175,10 @@ def overview(width: int = 78) -> str:
         lines.append("")
         lines += textwrap.wrap(f"{title}: {note}", width)
         lines += textwrap.wrap("  ".join(names), width, initial_indent="  ", subsequent_indent="  ")
+    jara = [c.name for c in commands.COMMANDS.values() if c.revision == commands.JARA_ONLY]
+    lines.append("")
+    lines += textwrap.wrap(f"MCI revisions: every command is in {commands.REVISIONS[commands.BOTH_REVISIONS]}, "
+                           f"except these, {commands.REVISIONS[commands.JARA_ONLY]}: {'  '.join(jara)}.", width)
     lines.append("")
     lines += _name_list("Keywords", sorted(KEYWORDS), width)
     lines += _name_list("Built-in functions", list(BUILTINS), width)

@@ -115,7 +115,7 @@ def test_non_utf8_file_is_a_located_error(tmp_path):
     assert f"{path}:1:11: error: the file is not UTF-8 text (byte 0xe9)" in err
 
 
-def test_commands_lists_all_39_with_units_and_codes():
+def test_commands_lists_all_44_with_units_codes_and_revisions():
     from mciscript.commands import COMMANDS
 
     code, out, _ = mci("commands")
@@ -123,12 +123,16 @@ def test_commands_lists_all_39_with_units_and_codes():
     for name in COMMANDS:
         assert name in out
     assert "degree" in out and "FULL_MOTION_QUEUE_ERR" in out
+    assert out.count("JARA 20140205 only") == 6  # the note at the top and the five JARA commands
 
 
 def test_commands_name_shows_one_command_in_full():
     code, out, _ = mci("commands", "movePTPJointAbs")
     assert code == 0
     assert "jointPoints" in out and "degree" in out and "VALUE_ERR" in out
+    assert "MCI revision: NEDO 20100318 and JARA 20140205." in out
+    code, out, _ = mci("commands", "goHome")
+    assert code == 0 and "MCI revision: JARA 20140205 only." in out
 
 
 def test_help_and_version():

@@ -8,7 +8,10 @@ from pathlib import Path
 import pytest
 
 from mciscript.commands import (
+    BOTH_REVISIONS,
     COMMANDS,
+    JARA_ONLY,
+    REVISIONS,
     GROUPS,
     MCI_TYPES,
     format_help,
@@ -56,6 +59,15 @@ setSpeedCartesian(in ULONG spdRatio)
 setSpeedJoint(in ULONG spdRatio)
 """
 
+# The JARA Middle IDL (rev. 20140205, mci-spec.md §2.4) is the 30 above, then these five.
+IDL_JARA_MIDDLE = """
+moveCircularCartesianAbs(in CarPosWithElbow carPointR, in CarPosWithElbow carPointT)
+moveCircularCartesianRel(in CarPosWithElbow carPointR, in CarPosWithElbow carPointT)
+setHome(in JointPos jointPoint)
+getHome(out JointPos jointPoint)
+goHome()
+"""
+
 IDL_COMMON = """
 clearAlarms()
 getActiveAlarm(out AlarmSeq alarms)
@@ -81,6 +93,7 @@ def _parse_idl(text: str) -> dict[str, list[tuple[str, str, str]]]:
 
 
 MIDDLE = _parse_idl(IDL_MIDDLE)
+JARA_MIDDLE = _parse_idl(IDL_JARA_MIDDLE)
 COMMON = _parse_idl(IDL_COMMON)
 
 MOTION = {
@@ -90,6 +103,9 @@ MOTION = {
     "movePTPCartesianRel",
     "movePTPJointAbs",
     "movePTPJointRel",
+    "moveCircularCartesianAbs",
+    "moveCircularCartesianRel",
+    "goHome",
 }
 GRIPPER = {"openGripper", "closeGripper", "moveGripper"}
 
@@ -100,26 +116,56 @@ REGENERATE = (
 )
 
 
-def test_exactly_39_commands_30_middle_9_common():
-    assert len(MIDDLE) == 30 and len(COMMON) == 9
-    assert len(COMMANDS) == 39
+def test_exactly_44_commands_35_middle_9_common():
+    assert len(MIDDLE) == 30 and len(JARA_MIDDLE) == 5 and len(COMMON) == 9
+    assert len(COMMANDS) == 44
     levels = [cmd.level for cmd in COMMANDS.values()]
-    assert levels.count("Middle") == 30
+    assert levels.count("Middle") == 35
     assert levels.count("Common") == 9
 
 
 def test_names_and_order_equal_the_idl():
-    assert list(COMMANDS) == list(MIDDLE) + list(COMMON)
-    assert [n for n, c in COMMANDS.items() if c.level == "Middle"] == list(MIDDLE)
+    assert list(COMMANDS) == list(MIDDLE) + list(JARA_MIDDLE) + list(COMMON)
+    assert [n for n, c in COMMANDS.items() if c.level == "Middle"] == list(MIDDLE) + list(JARA_MIDDLE)
     assert [n for n, c in COMMANDS.items() if c.level == "Common"] == list(COMMON)
     for name, cmd in COMMANDS.items():
         assert cmd.name == name
 
 
-@pytest.mark.parametrize("name", list(MIDDLE) + list(COMMON))
+def test_revisions():
+    """The NEDO revision's 39 are in both; the five the JARA IDL adds are JARA only."""
+    assert set(REVISIONS) == {BOTH_REVISIONS, JARA_ONLY}
+    assert {n for n, c in COMMANDS.items() if c.revision == BOTH_REVISIONS} == set(MIDDLE) | set(COMMON)
+    assert {n for n, c in COMMANDS.items() if c.revision == JARA_ONLY} == set(JARA_MIDDLE)
+
+
+def _listing_block(listing: str, name: str) -> str:
+    """One command's lines in `mci commands`: its signature line and the lines indented under it."""
+    lines = listing.splitlines()
+    start = next(i for i, line in enumerate(lines) if re.match(rf"  {name}\b", line))
+    block = [lines[start]]
+    for line in lines[start + 1:]:
+        if not line.startswith("    "):
+            break
+        block.append(line)
+    return "\n".join(block)
+
+
+def test_listings_show_the_revision():
+    listing = format_listing()
+    for name, cmd in COMMANDS.items():
+        block = _listing_block(listing, name)
+        assert ("JARA 20140205 only" in block) == (cmd.revision == JARA_ONLY), name
+        assert f"MCI revision: {REVISIONS[cmd.revision]}." in format_help(cmd)
+    reference = markdown_reference()
+    for name in JARA_MIDDLE:
+        assert f"### {name}\n\n`{format_signature(COMMANDS[name])}`\n\nMiddle level. MCI revision: JARA 20140205 only." in reference
+
+
+@pytest.mark.parametrize("name", list(MIDDLE) + list(JARA_MIDDLE) + list(COMMON))
 def test_parameters_equal_the_idl(name):
     cmd = COMMANDS[name]
-    expected = (MIDDLE | COMMON)[name]
+    expected = (MIDDLE | JARA_MIDDLE | COMMON)[name]
     actual = [("in", p.type, p.name) for p in cmd.inputs] + [("out", p.type, p.name) for p in cmd.outputs]
     assert actual == expected
 
@@ -149,6 +195,10 @@ def test_every_param_type_is_an_mci_type():
         ("setSoftLimitCartesian", "zLimit", "mm"),
         ("setSoftLimitJoint", "softLimit", "degree"),
         ("getState", "state", ""),
+        ("moveCircularCartesianAbs", "carPointR", "mm, degree"),
+        ("moveCircularCartesianRel", "carPointT", "mm, degree"),
+        ("setHome", "jointPoint", "degree"),
+        ("getHome", "jointPoint", "degree"),
     ],
 )
 def test_nedo_units(name, param, unit):
@@ -207,7 +257,8 @@ def test_groups():
 def test_lookup():
     assert lookup("movePTPJointAbs") is COMMANDS["movePTPJointAbs"]
     assert lookup("moveptpjointabs") is None
-    assert lookup("goHome") is None
+    assert lookup("gohome") is None
+    assert lookup("moveCircular") is None
 
 
 def test_format_signature():

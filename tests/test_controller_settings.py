@@ -93,8 +93,8 @@ INF_ENTRY = HgMatrix(((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0
 # --- the MCI surface ------------------------------------------------------------------
 
 
-def test_protocol_has_the_39_commands_of_the_command_table():
-    assert len(command_names()) == 39
+def test_protocol_has_the_44_commands_of_the_command_table():
+    assert len(command_names()) == 44
     assert set(command_names()) == set(COMMANDS)
 
 
@@ -383,6 +383,9 @@ def test_cartesian_feedback_at_the_ready_pose(panda):
 MOTION_COMMANDS = [name for name in command_names() if COMMANDS[name].is_motion]
 SAMPLE_POSE = CarPosWithElbow(HgMatrix.from_xyz_rpy(400, 0, 300, 180, 0, 0), FREE, 0)
 SAMPLE_DELTA = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 0, -50, 0, 0, 0), FREE, 0)
+# Via points of a circular move from the ready pose (306.891, 0, 485.282) to those targets.
+SAMPLE_VIA = CarPosWithElbow(HgMatrix.from_xyz_rpy(380, 40, 420, 180, 0, 0), FREE, 0)
+SAMPLE_VIA_DELTA = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 25, -25, 0, 0, 0), FREE, 0)
 
 
 def sample_args(name, axis_count=7):
@@ -390,17 +393,20 @@ def sample_args(name, axis_count=7):
     samples = {
         "jointPoints": start if name.endswith("Abs") else (0.0,) * axis_count,
         "carPoint": SAMPLE_POSE if name.endswith("Abs") else SAMPLE_DELTA,
+        "carPointR": SAMPLE_VIA if name.endswith("Abs") else SAMPLE_VIA_DELTA,
+        "carPointT": SAMPLE_POSE if name.endswith("Abs") else SAMPLE_DELTA,
         "angleRatio": 50,
     }
     params = list(inspect.signature(getattr(MciController, name)).parameters)[1:]
     return tuple(samples[p] for p in params)
 
 
-def test_motion_commands_are_the_ten_queued_ones():
+def test_motion_commands_are_the_twelve_queued_ones():
     assert sorted(MOTION_COMMANDS) == sorted(
         [
             "movePTPJointAbs", "movePTPJointRel", "movePTPCartesianAbs", "movePTPCartesianRel",
             "moveLinearCartesianAbs", "moveLinearCartesianRel", "openGripper", "closeGripper", "moveGripper",
+            "moveCircularCartesianAbs", "moveCircularCartesianRel", "goHome",
         ]
     )
 

@@ -1,4 +1,4 @@
-"""The controller layer: the MCI surface (39 commands), state, alarms, settings and time.
+"""The controller layer: the MCI surface (44 commands), state, alarms, settings and time.
 
 The interpreter talks to a `Controller` through the `MciController` protocol
 and lets time pass through a clock (`SimulatedClock`, or on the wall clock `LoopClock`).

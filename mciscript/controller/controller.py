@@ -1,4 +1,4 @@
-"""The controller: the 39 MCI commands, the state, the alarms and the settings.
+"""The controller: the 44 MCI commands, the state, the alarms and the settings.
 
 This is what the interpreter talks to (CONTROLLER.md §5, §6): every setter and
 getter with its checks, the settings, and the motion commands, which are
@@ -75,6 +75,7 @@ class Controller:
             kernel.observers = self
         self.kernel = kernel
         self._settings = Settings.from_profile(profile)
+        self._home = tuple(float(a) for a in profile.start)  # goHome's target until setHome
         self._planner: Planner | None = planner
         # Observers (recording, movies): called after every control cycle, and when a motion starts.
         self.cycle_hooks: list = []
@@ -241,6 +242,24 @@ class Controller:
 
         return self._enqueue_plan(plan)
 
+    def _queue_circular_motion(self, carPointR: CarPosWithElbow, carPointT: CarPosWithElbow, relative: bool) -> ReturnId:
+        refused = self._refuse_motion() or _value_error(
+            checks.check_pose(carPointR, "via pose (carPointR)") or checks.check_pose(carPointT)
+        )
+        if refused:
+            return refused
+
+        def plan(planner: Planner, start, settings):
+            from mciscript.planner.circular import plan_circular  # the planner loads Pinocchio: not at start-up
+
+            via, target = carPointR, carPointT
+            if relative:
+                start_pose = planner.pose(start, settings)
+                via, target = compose_relative(start_pose, via), compose_relative(start_pose, target)
+            return plan_circular(planner, start, via, target, settings)
+
+        return self._enqueue_plan(plan)
+
     def _queue_gripper_motion(self, ratio: int) -> ReturnId:
         refused = self._refuse_gripper() or self._queue_full()
         if refused:
@@ -274,6 +293,27 @@ class Controller:
 
     def moveLinearCartesianRel(self, carPoint: CarPosWithElbow, /) -> ReturnId:
         return self._queue_cartesian_motion(carPoint, relative=True, linear=True)
+
+    # --- Middle level, JARA revision only: circular moves and home -------------------
+
+    def moveCircularCartesianAbs(self, carPointR: CarPosWithElbow, carPointT: CarPosWithElbow, /) -> ReturnId:
+        return self._queue_circular_motion(carPointR, carPointT, relative=False)
+
+    def moveCircularCartesianRel(self, carPointR: CarPosWithElbow, carPointT: CarPosWithElbow, /) -> ReturnId:
+        return self._queue_circular_motion(carPointR, carPointT, relative=True)
+
+    def setHome(self, jointPoint: tuple[float, ...], /) -> ReturnId:
+        problem = checks.check_home(jointPoint, self._settings.soft_limit_joint)
+        if problem is not None:
+            return ReturnId(VALUE_ERR, problem)
+        self._home = tuple(float(a) for a in jointPoint)
+        return RID_OK
+
+    def getHome(self) -> tuple[ReturnId, tuple[float, ...]]:
+        return RID_OK, self._home
+
+    def goHome(self) -> ReturnId:
+        return self._queue_joint_motion("goHome", self._home, relative=False)
 
     # --- Middle level: gripper --------------------------------------------------------
 

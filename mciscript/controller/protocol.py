@@ -1,7 +1,8 @@
-"""The MCI surface of the controller: one method per command, all 39.
+"""The MCI surface of the controller: one method per command, all 44.
 
-Names and parameter names are the NEDO IDL's (mci-spec.md §2.2, §2.3);
-parameters are positional. The interpreter calls these with values it has
+Names and parameter names are the IDL's (mci-spec.md §2.2, §2.3, and §2.4 for
+the five Middle commands that only the JARA revision has); parameters are
+positional and in the language's units (mm, degree) in both revisions. The interpreter calls these with values it has
 already converted to the mcitypes classes:
 
 - JointPos, DoubleSeq: tuple[float, ...]; LimitSeq: tuple[LimitValue, ...].
@@ -38,7 +39,7 @@ AlarmSeq = tuple[Alarm, ...]
 class MciController(Protocol):
     """What the interpreter needs from a controller (Middle level, then Common level)."""
 
-    # --- Middle level (30 commands) ---
+    # --- Middle level (30 commands in both revisions) ---
 
     def closeGripper(self) -> ReturnId: ...
 
@@ -104,6 +105,18 @@ class MciController(Protocol):
 
     def setSpeedJoint(self, spdRatio: int, /) -> ReturnId: ...
 
+    # --- Middle level, JARA revision only (5 commands) ---
+
+    def moveCircularCartesianAbs(self, carPointR: CarPosWithElbow, carPointT: CarPosWithElbow, /) -> ReturnId: ...
+
+    def moveCircularCartesianRel(self, carPointR: CarPosWithElbow, carPointT: CarPosWithElbow, /) -> ReturnId: ...
+
+    def setHome(self, jointPoint: JointPos, /) -> ReturnId: ...
+
+    def getHome(self) -> tuple[ReturnId, JointPos | None]: ...
+
+    def goHome(self) -> ReturnId: ...
+
     # --- Common level (9 commands) ---
 
     def clearAlarms(self) -> ReturnId: ...
@@ -126,5 +139,5 @@ class MciController(Protocol):
 
 
 def command_names() -> tuple[str, ...]:
-    """The 39 command names, in the order declared above."""
+    """The 44 command names, in the order declared above."""
     return tuple(name for name in MciController.__dict__ if not name.startswith("_") and name[0].islower())

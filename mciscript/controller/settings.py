@@ -272,11 +272,28 @@ def check_joint_target(command: str, joints: tuple, axis_count: int) -> str | No
     )
 
 
-def check_pose(pose: CarPosWithElbow) -> str | None:
-    """A CarPosWithElbow target: finite, a proper rotation, elbow finite or free, structFlag a ULONG."""
-    problem = _transform("target pose", pose.carPos)
+def check_pose(pose: CarPosWithElbow, what: str = "target pose") -> str | None:
+    """A CarPosWithElbow (a target, or what `what` names): finite, a proper rotation, elbow
+    finite or free, structFlag a ULONG."""
+    owner = "" if what == "target pose" else f" of the {what}"
+    problem = _transform(what, pose.carPos)
     if problem is None and not isinstance(pose.elbow, FreeElbow):
-        problem = _finite("elbow", pose.elbow, "degree")
+        problem = _finite(f"elbow{owner}", pose.elbow, "degree")
     if problem is None:
-        problem = _whole_in("structFlag", pose.structFlag, 0, ULONG_MAX)
+        problem = _whole_in(f"structFlag{owner}", pose.structFlag, 0, ULONG_MAX)
     return problem
+
+
+def check_home(joints: tuple, soft_limits: tuple[LimitValue, ...]) -> str | None:
+    """setHome: one finite value per joint, each inside its joint's soft limit."""
+    return check_joint_target("setHome", joints, len(soft_limits)) or _first(
+        _inside_soft_limit(i, value, limit) for i, (value, limit) in enumerate(zip(joints, soft_limits))
+    )
+
+
+def _inside_soft_limit(index: int, value: float, limit: LimitValue) -> str | None:
+    if limit.lower <= value <= limit.upper:
+        return None
+    d = max(decimals_apart(value, limit.lower), decimals_apart(value, limit.upper))
+    return (f"{_joint_name(index)} at {fmt(value, d)} degree is outside its soft limit "
+            f"{fmt(limit.lower, d)}..{fmt(limit.upper, d)}")
