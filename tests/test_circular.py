@@ -21,7 +21,8 @@ PANDA = load_profile("panda")
 
 
 def frame(x, y, z, roll=180, pitch=0, yaw=0) -> HgMatrix:
-    return HgMatrix.from_xyz_rpy(x, y, z, roll, pitch, yaw)
+    """(numbers as floats, as the interpreter gives them to the controller)"""
+    return HgMatrix.from_xyz_rpy(*(float(v) for v in (x, y, z, roll, pitch, yaw)))
 
 
 def pose(x, y, z, roll=180, pitch=0, yaw=0) -> CarPosWithElbow:
@@ -123,6 +124,13 @@ def test_three_positions_that_define_no_circle_are_refused(via, target, message)
     assert "circle" in str(refused.value)
 
 
+@pytest.mark.parametrize("via", [(1e300, 0, 0), (1e200, 1e200, 0), (1e155, -1e155, 1e155)])
+def test_a_circle_whose_numbers_overflow_is_refused(via):
+    with pytest.raises(PlanError, match=r"^the circle through the start \(100, 20, 300\), the via point .* and the "
+                                        r"target \(230, 10, 280\) mm is too large to plan$"):
+        arc_through(START, via, TARGET)
+
+
 def test_the_tolerance_of_the_line_test():
     start, target = frame(0, 0, 0), frame(100, 0, 0)
     with pytest.raises(PlanError, match="lie on one line"):
@@ -195,16 +203,26 @@ def test_the_arc_is_timed_as_a_linear_move_of_its_length(planner, settings):
     assert plan.limits.jerk == pytest.approx(expected.jerk, rel=1e-6)
 
 
-def test_an_arc_outside_the_soft_limits_is_refused_though_its_ends_are_inside(planner, settings):
-    via, target = semicircle(planner, settings)
-    box = (LimitValue(-1000.0, 1000.0), LimitValue(-1000.0, 30.0), LimitValue(-1000.0, 1000.0))  # y at most 30 mm
+def test_an_arc_outside_the_soft_limits_is_refused_though_its_ends_and_via_point_are_inside(planner, settings):
+    x, _, z = start_pose(planner, settings).translation
+    via, target = pose(x + 10, 30, z), pose(x + 100, 0, z)  # on the half circle of radius 50 about x + 50
+    box = (LimitValue(-1000.0, 1000.0), LimitValue(-1000.0, 45.0), LimitValue(-1000.0, 1000.0))  # y at most 45 mm
     narrow = Settings(**{**settings.__dict__, "soft_limit_cartesian": box})
     with pytest.raises(PlanError, match=r"mm along the path: the control point would be at y = ([\d.]+) mm, "
-                                        r"outside the Cartesian soft limit -1000\.\.30$") as refused:
+                                        r"outside the Cartesian soft limit -1000\.\.45$") as refused:
         plan_circular(planner, PANDA.start, via, target, narrow)
     y = float(str(refused.value).split("y = ")[1].split(" mm")[0])
-    assert 30 < y < 30 + PANDA.planner.linear_step  # the first sample past the limit
+    assert 45 < y < 45 + PANDA.planner.linear_step  # the first sample past the limit
     planner.linear(PANDA.start, target, narrow)  # the straight line between the same ends is inside
+
+
+def test_a_via_point_outside_the_soft_limits_is_refused_by_name(planner, settings):
+    via, target = semicircle(planner, settings)  # the via point at y = 50
+    box = (LimitValue(-1000.0, 1000.0), LimitValue(-1000.0, 45.0), LimitValue(-1000.0, 1000.0))
+    narrow = Settings(**{**settings.__dict__, "soft_limit_cartesian": box})
+    with pytest.raises(PlanError, match=r"^the via point: the control point would be at y = 50 mm, outside the "
+                                        r"Cartesian soft limit -1000\.\.45$"):
+        plan_circular(planner, PANDA.start, via, target, narrow)
 
 
 def test_an_arc_through_a_fixed_box_is_refused_with_the_mm_along_the_arc(settings):

@@ -22,7 +22,7 @@ import numpy as np
 
 from mciscript.mcitypes import CarPosWithElbow, HgMatrix
 from mciscript.numtext import format_number
-from mciscript.planner.planner import Plan, PlanError, Planner, StraightLine, _along
+from mciscript.planner.planner import BoxWatch, Plan, PlanError, Planner, StraightLine, _along
 
 # Two positions closer than this are the same point, and three whose triangle is lower than
 # this (the smallest of its heights) lie on one line: no circle passes through them.
@@ -91,13 +91,17 @@ def arc_through(start: HgMatrix, via_xyz, target: HgMatrix) -> ArcPath:
     """The arc from start's position through via_xyz to target's (mm); PlanError when the three
     positions define no circle."""
     p0, p1, p2 = (np.array(p, dtype=float) for p in (start.translation, via_xyz, target.translation))
-    _check_distinct(p0, p1, p2)
-    _check_not_on_a_line(p0, p1, p2)
-    a, b = p1 - p0, p2 - p0
-    normal = np.cross(a, b)
-    # The circumcentre of the triangle p0, p1, p2.
-    center = p0 + np.cross(a @ a * b - b @ b * a, normal) / (2.0 * (normal @ normal))
-    radius = float(np.linalg.norm(p0 - center))
+    with np.errstate(all="ignore"):  # huge coordinates overflow: refused below, not warned about
+        _check_distinct(p0, p1, p2)
+        _check_not_on_a_line(p0, p1, p2)
+        a, b = p1 - p0, p2 - p0
+        normal = np.cross(a, b)
+        # The circumcentre of the triangle p0, p1, p2.
+        center = p0 + np.cross(a @ a * b - b @ b * a, normal) / (2.0 * (normal @ normal))
+        radius = float(np.linalg.norm(p0 - center))
+    if not (math.isfinite(radius) and radius > 0.0 and np.isfinite(center).all()):
+        raise PlanError(f"the circle through the start {_xyz(p0)}, the via point {_xyz(p1)} and the target "
+                        f"{_xyz(p2)} mm is too large to plan")
     u = (p0 - center) / radius
     # Seen from `normal`, p0 -> p1 -> p2 runs counterclockwise: v is u turned that way.
     v = np.cross(normal / np.linalg.norm(normal), u)
@@ -112,11 +116,24 @@ def arc_through(start: HgMatrix, via_xyz, target: HgMatrix) -> ArcPath:
                    sweep, turn(p1) / sweep)
 
 
+def _check_ends(planner: Planner, start, start_pose: HgMatrix, via: CarPosWithElbow, target: CarPosWithElbow,
+                settings) -> None:
+    """What is wrong with the target or the via point itself is said before what is wrong with
+    the circle through them (Planner._linear checks the target again, on the way)."""
+    box = settings.soft_limit_cartesian
+    planner._check_point_in_box(target.carPos.translation, box, "the target")
+    planner.check_struct_flag(target.structFlag)
+    planner._solve(target, start, settings)
+    # On the arc, so checked there too; said here by name, unless the arm starts outside the box.
+    BoxWatch(planner, box, start_pose.translation).check(via.carPos.translation, "the via point")
+
+
 def plan_circular(planner: Planner, start: tuple[float, ...], via: CarPosWithElbow, target: CarPosWithElbow,
                   settings) -> Plan:
     """The arc from the start joints' pose through via's position to target, checked all along
     and timed as a linear move is (the target's elbow and structFlag as a linear move takes them)."""
     start_pose = planner.kinematics.control_point(start, settings.base_offset, settings.control_point_offset)
+    _check_ends(planner, start, start_pose, via, target, settings)
     arc = arc_through(start_pose, via.carPos.translation, target.carPos)
     plan = planner._linear(start, target, settings, arc)
     return planner._collision_checked(plan, settings, lambda s: _along(arc.length, arc.angle, s))
