@@ -147,6 +147,21 @@ PARAM_WORDS = {
     ("setBaseOffset", "offset"): ("base offset",),
     ("setControlPointOffset", "offset"): ("control-point offset",),
     ("*", "carPoint"): ("target",),
+    ("*", "carPointR"): ("via",),
+    ("*", "carPointT"): ("target",),
+}
+# Generic cases that do not apply to a parameter, with the reason: the circular moves' via pose
+# gives only its position (commands.py), so its elbow and structFlag are not values it can get wrong.
+NOT_APPLICABLE = {
+    (command, "carPointR"): ("elbow-far-outside", "elbow-extreme", "structFlag-undefined-bit", "structFlag-all-bits")
+    for command in ("moveCircularCartesianAbs", "moveCircularCartesianRel")
+}
+# Good values of the other parameters of a command with several, that no getter gives (see _fillers).
+GOOD_VALUES = {
+    ("moveCircularCartesianAbs", "carPointR"): "here with x = here.x + 50, y = here.y + 50",
+    ("moveCircularCartesianAbs", "carPointT"): "here with x = here.x + 100",
+    ("moveCircularCartesianRel", "carPointR"): "pose(50, 50, 0, 0, 0, 0)",
+    ("moveCircularCartesianRel", "carPointT"): "pose(100, 0, 0, 0, 0, 0)",
 }
 
 
@@ -415,7 +430,8 @@ def cases_for(command: Command, param: Param) -> list[Case]:
     b = _Builder(command, param)
     _wrong_types(b)
     BY_TYPE[param.type](b)
-    return b.cases
+    skipped = NOT_APPLICABLE.get((command.name, param.name), ())
+    return [case for case in b.cases if case.name not in skipped]
 
 
 def generate() -> list[Case]:
@@ -441,7 +457,9 @@ def _getters() -> list[Command]:
 
 def _fillers(command: Command) -> dict[str, str]:
     """For a command of several parameters, a good value of each: what its getter returns
-    (set... -> get... with the same out parameters)."""
+    (set... -> get... with the same out parameters), or GOOD_VALUES."""
+    if all((command.name, p.name) in GOOD_VALUES for p in command.inputs):
+        return {p.name: f"good_{p.name}" for p in command.inputs}
     getter = COMMANDS.get("get" + command.name[3:]) if command.name.startswith("set") else None
     if getter is None or [(p.name, p.type) for p in getter.outputs] != [(p.name, p.type) for p in command.inputs]:
         assert len(command.inputs) <= 1, f"{command.name}: no good values known for its other parameters"
@@ -452,7 +470,9 @@ def _fillers(command: Command) -> dict[str, str]:
 def _preamble(command: Command) -> list[str]:
     lines = ["servoON", "getFeedbackPosCartesian -> here"]
     fillers = _fillers(command)
-    if fillers:
+    if fillers and (command.name, command.inputs[0].name) in GOOD_VALUES:
+        lines += [f"{name} = {GOOD_VALUES[command.name, p]}" for p, name in fillers.items()]
+    elif fillers:
         getter = "get" + command.name[3:]
         lines.append(f"{getter} -> {', '.join(fillers.values())}")
     return lines
