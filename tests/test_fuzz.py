@@ -15,6 +15,8 @@ loaded machine gives the same ones as an idle one. The ticks are generous
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 
@@ -23,6 +25,7 @@ from mciscript import checker
 from mciscript.commands import COMMANDS
 
 SEED = 20261212
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PER_KIND = 300
 TICK = 30.0  # CPU seconds without progress before a command is a hang: only a real hang gets there
 SLOW_LIMIT = 300.0  # CPU seconds of a command that keeps progressing
@@ -161,10 +164,14 @@ def test_long_simulated_waits_are_not_hangs(tmp_path):
 
 
 def test_an_endless_loop_of_moves_within_the_step_budget_is_slow_not_a_hang(tmp_path):
-    # mutation:273 of this seed (a `while` of moves that only the step budget or the time limit
-    # ends) was a "flaky hang" when the verdict was 5 s of wall time and the machine was busy.
-    name, data = F.Inputs(SEED).make("mutation", 273)
-    assert b"while" in data
+    # A mutation of programs/errors/time_limit.mci (a `while` of moves that only the step budget or
+    # the time limit ends; mutation:273 of this seed when it was found, an index that moves as
+    # programs are added) was a "flaky hang" when the verdict was 5 s of wall time and the machine
+    # was busy. The program itself is that loop.
+    name = "time_limit.mci"
+    with open(os.path.join(ROOT, "programs", "errors", name), "rb") as f:
+        data = f.read()
+    assert b"while true" in data
     with F.Harness(str(tmp_path), timeout=1e6) as h:
         h.run(name, data)
         tick = h.run(name, data).results[1].cpu_seconds / 8
