@@ -57,11 +57,13 @@ def goals_of(bus, servo_id: int) -> list[int]:
     return goals
 
 
-def test_the_arm_moves_on_while_the_program_computes_without_waiting(tmp_path, bus):
+def test_the_arm_moves_on_while_the_program_computes_without_waiting(tmp_path):
     """Between the two readings the program only computes (no wait, no sync): the arm moved
-    meanwhile, so the servos kept getting goals; and the motion ends without an alarm."""
-    servos, url = bus
-    program = """servoON
+    meanwhile, so the servos kept getting goals; and the motion ends without an alarm. The
+    program runs in a process of its own, so that its loop cannot keep the bus (a thread of
+    this process) from answering."""
+    program = tmp_path / "p.mci"
+    program.write_text("""servoON
 setSpeedJoint 20
 movePTPJointRel [60, 0, 0, 0, 0, 0, 0]
 getFeedbackPosJoint -> before
@@ -74,10 +76,14 @@ print after[0] > before[0]
 sync
 getFeedbackPosJoint -> q
 print q[0]
-"""
-    code, out, err = run(tmp_path, url, program)
-    assert code == 0, err
-    moved, final = out.splitlines()
+""")
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.WallClock())
+    with servo_bus.PtyServoBus(servos, poll=0.005) as served:
+        done = subprocess.run([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot",
+                               slow_profile(tmp_path), "--port", served.path, str(program)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=SAFETY_NET)
+    assert done.returncode == 0, done.stderr
+    moved, final = done.stdout.splitlines()
     assert moved == "true"
     assert abs(float(final) - 60.0) <= 0.1
     goals = goals_of(servos, 2)

@@ -181,6 +181,14 @@ def test_a_client_of_the_jara_revision_drives_the_same_arm_in_si_units(tmp_path,
     flat = [v for pair in nedo["softLimitJoint"] for v in pair]
     assert [v for pair in jara["softLimitJoint"] for v in pair] == pytest.approx([math.radians(v) for v in flat])
     _check_refusals(jara, REFUSALS)
+    # The JARA revision's own operations.
+    assert jara["setHome"][0] == 0
+    assert jara["getHome"][0][0] == 0 and jara["getHome"][1] == pytest.approx(jara["q0"])
+    assert jara["circular"][0] == 0
+    assert jara["after_circle"] == pytest.approx(jara["circle_target"], abs=1e-6)
+    assert jara["collinear_circle"][0] == -3
+    assert jara["goHome"][0] == 0
+    assert jara["q_after_goHome"] == pytest.approx(jara["q0"], abs=1e-8)
 
 
 def test_calls_from_several_clients_at_once_each_get_an_mci_answer(tmp_path, stubs):
@@ -315,13 +323,20 @@ print q
 moveLinearCartesianAbs pose(250, 0, 500, 0, 0, 0, elbow = 30)
 getFeedbackPosCartesian -> p
 print p
+moveCircularCartesianRel pose(0, 50, 0, 0, 0, 0), pose(0, 100, 0, 0, 0, 90)
+setHome [0, 0, 0, 0, 0, 90]
 """)
     with minimal_servant(tmp_path, stubs, "jara") as (iors, log, servant):
         run = mci("run", "--remote", str(iors), program)
         seen = calls(log)
     assert run.returncode == 0, run.stderr
     assert [name for name, _ in seen] == ["movePTPJointAbs", "getFeedbackPosJoint", "moveLinearCartesianAbs",
-                                          "getFeedbackPosCartesian"]
+                                          "getFeedbackPosCartesian", "moveCircularCartesianRel", "setHome"]
+    via, target = seen[4][1]
+    assert [row[3] for row in via["carPos"]] == pytest.approx([0.0, 0.05, 0.0])
+    assert [row[3] for row in target["carPos"]] == pytest.approx([0.0, 0.1, 0.0])
+    assert target["carPos"][0][:2] == pytest.approx([0.0, -1.0])  # a quarter turn about z: the rotation is unscaled
+    assert seen[5][1][0] == pytest.approx([0, 0, 0, 0, 0, math.pi / 2])
     assert seen[0][1][0] == pytest.approx([math.pi / 2, 0.0, -math.pi / 4, 0.0, 0.0, math.pi])
     pose = seen[2][1][0]
     assert [row[3] for row in pose["carPos"]] == pytest.approx([0.25, 0.0, 0.5])
@@ -329,6 +344,17 @@ print p
     printed = [float(v) for v in run.stdout.splitlines()[0].strip("[]").split(",")]
     assert printed == pytest.approx([math.degrees(v) for v in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)], abs=1e-3)
     assert run.stdout.splitlines()[1] == "pose(250, 0, 500, 0, 0, 0, elbow=0, flag=0)"
+
+
+def test_a_jara_command_on_a_nedo_server_is_not_implemented_and_not_sent(tmp_path, stubs):
+    program = _program(tmp_path, "try goHome\nprint rc\ntry getHome -> h\nprint rc.id\nservoON\n")
+    with minimal_servant(tmp_path, stubs, "nedo") as (iors, log, servant):
+        run = mci("run", "--remote", str(iors), program)
+        seen = calls(log)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines() == [
+        'NOT_IMPLEMENTED "the server speaks the NEDO revision of the MCI, which has no goHome"', "-6"]
+    assert [name for name, _ in seen] == ["servoON"]
 
 
 def test_a_server_that_goes_away_is_exit_4_naming_it(tmp_path, stubs):

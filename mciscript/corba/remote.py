@@ -139,6 +139,14 @@ class RemoteArm:
 
     def _method(self, command: Command):
         target = self.common if command.level == "Common" else self.middle
+        if not hasattr(target, command.name):  # a JARA command, and a server of the NEDO revision
+            refused = ReturnId(NOT_IMPLEMENTED, f"the server speaks the {self.revision.name} revision of the MCI, "
+                                                f"which has no {command.name}")
+
+            def not_in_this_revision(*values):
+                return (refused, *(None,) * len(command.outputs)) if command.outputs else refused
+
+            return not_in_this_revision
 
         def call(*values):
             return self.invoke(target, command, values)

@@ -103,8 +103,31 @@ def drive():
     wait_until_still()
     out["z_after"] = middle.getFeedbackPosCartesian()[1].carPos[2][3]
     if revision == "jara":
-        attempt("getHome", lambda: middle.getHome())
+        jara_only(out["q0"])
     out["alarms"] = len(common.getActiveAlarm()[1])
+
+
+def jara_only(home):
+    """The JARA revision's own operations: the home commands and a circular move, in SI units."""
+    out["setHome"] = rid(middle.setHome(home))
+    result, got = middle.getHome()
+    out["getHome"] = [rid(result), list(got)]
+    result, pose = middle.getFeedbackPosCartesian()
+    via = [list(row) for row in pose.carPos]
+    target_pose = [list(row) for row in pose.carPos]
+    via[0][3] += 0.05  # half a circle of radius 50 mm in the horizontal plane
+    via[1][3] += 0.05
+    target_pose[0][3] += 0.1
+    out["circular"] = rid(middle.moveCircularCartesianAbs(types.CarPosWithElbow(via, math.nan, pose.structFlag),
+                                                          types.CarPosWithElbow(target_pose, math.nan, pose.structFlag)))
+    wait_until_still()
+    out["after_circle"] = [row[3] for row in middle.getFeedbackPosCartesian()[1].carPos]
+    out["circle_target"] = [row[3] for row in target_pose]
+    attempt("collinear_circle", lambda: middle.moveCircularCartesianAbs(
+        types.CarPosWithElbow(target_pose, math.nan, pose.structFlag), types.CarPosWithElbow(target_pose, math.nan, 0)))
+    out["goHome"] = rid(middle.goHome())
+    wait_until_still()
+    out["q_after_goHome"] = list(common.getFeedbackPosJoint()[1])
 
 
 def hammer():
