@@ -11,12 +11,22 @@ used: the free version sends waypoint trajectories to a remote service.
 
 from __future__ import annotations
 
+import atexit
 import math
 from dataclasses import dataclass
 
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 _RUCKIG = Ruckig(1)  # offline use: no control cycle, no waypoints
+
+
+@atexit.register
+def _release_ruckig() -> None:
+    """Free the instance before Python's finalisation: nanobind reports an instance still alive
+    when its module goes ("nanobind: leaked 1 instances!" on stderr), and a module's globals may
+    outlive that check while a daemon thread (the control loop's messages, an ORB's) is about."""
+    global _RUCKIG
+    _RUCKIG = None
 
 
 @dataclass(frozen=True)
