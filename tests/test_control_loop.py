@@ -216,3 +216,39 @@ def test_the_outputs_of_a_run_on_the_wall_clock_are_complete(tmp_path):
     assert max(steps) <= 0.0101  # every tenth cycle of 1 ms, none missing (the last row is the end)
     assert abs(float(rows[-1][1]) - 20.0) < 1e-6 and rows[-1][-1] == "1"  # commanded J1 at 20, servo on, at rest
     assert snapshot.read_bytes()[:4] == b"\x89PNG" and movie.read_bytes()[:3] == b"GIF"
+
+
+def test_a_ctrl_c_while_the_record_takes_cycles_leaves_none_for_after_it_is_closed():
+    """Ctrl-C can come while an observer writes a cycle (during a sync); the run then stops the
+    arm, closes the record and the loop: closing must not hand the closed record more cycles
+    (it was 'I/O operation on closed file', seen under load)."""
+    from mciscript.backends import open_backend
+    from mciscript.controller import Controller
+    from mciscript.controller.clock import LoopClock
+    from mciscript.controller.loop import KernelClient
+    from mciscript.profile import load_profile
+
+    profile = load_profile("panda")
+    controller = Controller(profile, kernel=KernelClient(profile, lambda: open_backend("kinematic", profile)))
+    clock = LoopClock(controller)
+    seen, closed = [], []
+
+    def record(view):
+        if closed:
+            raise AssertionError("a cycle reached the record after it was closed")
+        seen.append(view.now)
+        if len(seen) == 3:
+            raise KeyboardInterrupt  # as the first Ctrl-C, in the middle of writing a row
+
+    controller.cycle_hooks.append(record)
+    try:
+        assert controller.servoON().ok
+        assert controller.movePTPJointRel((30.0, 0, 0, 0, 0, 0, 0)).ok
+        with pytest.raises(KeyboardInterrupt):
+            clock.sync()
+        controller.stop()
+        clock.drain()
+        closed.append(True)
+    finally:
+        controller.close()
+    assert len(seen) >= 3

@@ -97,7 +97,8 @@ class KernelClient:
         # reports of the cycles go out as they happen, whatever this process is doing).
         self._arrived = threading.Condition()
         self._ended: str | None = None  # why no more messages will come
-        threading.Thread(target=self._take_messages, name="control loop messages", daemon=True).start()
+        self._messages = threading.Thread(target=self._take_messages, name="control loop messages", daemon=True)
+        self._messages.start()
         try:
             ok, value = self._receive_reply(0)
         except BaseException:  # the loop crashed while it started
@@ -123,10 +124,10 @@ class KernelClient:
         self._seq += 1
         seq = self._seq
         waiting = operation in ("wait_until", "sync") and not self._waiting
-        if waiting:
-            self._waiting = True
-            self.deliver_pending()
         try:
+            if waiting:
+                self._waiting = True
+                self.deliver_pending()  # inside the try: a Ctrl-C in an observer must not leave _waiting set
             self._send((operation, args), seq)
             ok, value = self._receive_reply(seq, None if waiting or operation in _WAITS else REPLY_TIMEOUT)
         finally:
@@ -182,7 +183,7 @@ class KernelClient:
         while True:
             try:
                 message = self._conn.recv()
-            except (EOFError, OSError):
+            except (EOFError, OSError, TypeError, ValueError):  # the loop ended, or close() closed the socket
                 message = ("ended", "")
             with self._arrived:
                 kind = message[0]
@@ -302,12 +303,15 @@ class KernelClient:
         if self._closed:
             self._reap()
             return
+        self.observers = None  # the outputs are finished: the last cycles reported are not theirs any more
+        self._waiting = False
         try:
             self._call("close")
         except BackendError:
             pass
         finally:
             self._closed = True
+            self._messages.join(REPLY_TIMEOUT)  # the loop's end of the socket closes as it exits
             _PARENT_ENDS.discard(self._conn)
             self._conn.close()
             self._reap()
