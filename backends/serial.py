@@ -2,8 +2,10 @@
 
 Each control cycle the controller's setpoint goes out as one SYNC_WRITE of Goal
 Position to every servo (the gripper included), and one SYNC_READ of Present
-Current, Velocity and Position brings the feedback back. Time is the wall
-clock's. The port is any pyserial URL or device: `/dev/ttyUSB0`,
+Current, Velocity and Position brings the feedback back. Both go out in one
+write, from frames laid out once, and the answers come in as one read of their
+known size, checked as a block (`Bus.sync_read`); anything unusual in them
+goes to the general reader, with its retries. Time is the wall clock's. The port is any pyserial URL or device: `/dev/ttyUSB0`,
 `socket://host:port`, `rfc2217://...`, or `dxlsim://crane_x7` (a simulated bus,
 for trying programs and for the tests).
 
@@ -31,6 +33,8 @@ ALARM_LINK = 302
 # Present Current (126, 2 bytes), Present Velocity (128, 4) and Present Position (132, 4): one read.
 FEEDBACK_ADDRESS = 126
 FEEDBACK_LENGTH = 10
+POSITION_OFFSET = 6  # Present Position's place in that block
+GOAL = ct.field("Goal Position")
 # How far past its range a joint may read at start-up (pushed by hand while limp, say) before the
 # profile's zero or direction is taken to be wrong.
 START_RANGE_MARGIN = 10.0  # degrees
@@ -67,22 +71,28 @@ class Bus:
         return self.reader.crc_errors
 
     def send(self, packet: dxl.Packet) -> None:
+        self.send_frame(packet.encode())
+
+    def send_frame(self, data: bytes) -> None:
         try:
-            self.port.write(packet.encode())
+            self.port.write(data)
         except Exception as e:  # pyserial raises SerialException, OSError, or its own per URL handler
             raise BackendError(f"the serial line was lost: {e}") from None
 
-    def _receive(self, ids: list[int], timeout: float) -> dict[int, dxl.Packet]:
-        """The status packets of these ids that arrive before the timeout."""
+    def _receive(self, ids: list[int], timeout: float, data: bytes = b"") -> dict[int, dxl.Packet]:
+        """The status packets of these ids that arrive before the timeout (data: bytes of them
+        read already)."""
         got: dict[int, dxl.Packet] = {}
         deadline = time.monotonic() + timeout
         while len(got) < len(ids):
-            try:
-                data = self.port.read(max(1, self.port.in_waiting))
-            except Exception as e:
-                raise BackendError(f"the serial line was lost: {e}") from None
+            if not data:
+                try:
+                    data = self.port.read(max(1, self.port.in_waiting))
+                except Exception as e:
+                    raise BackendError(f"the serial line was lost: {e}") from None
             if data:
                 self.reader.feed(data)
+                data = b""
                 for packet in self.reader.packets():
                     if packet.is_status and packet.id in ids:
                         got[packet.id] = packet
@@ -90,31 +100,56 @@ class Bus:
                 break
         return got
 
-    def request(self, packet: dxl.Packet, ids: list[int]) -> dict[int, dxl.Packet]:
-        """Send and collect one status packet per id; retried; ServoTimeout names the silent ones."""
+    def request(self, packet: dxl.Packet, ids: list[int], sent: tuple[float, bytes] | None = None) -> dict[int, dxl.Packet]:
+        """Send and collect one status packet per id; retried; ServoTimeout names the silent ones.
+        sent: (when, bytes read since) when the packet went out already, for its first attempt."""
         answers: dict[int, dxl.Packet] = {}
         for attempt in range(self.retries + 1):
             if attempt:
                 self.retried += 1
-            self.reader.clear()
-            self.send(packet)
-            answers.update(self._receive([i for i in ids if i not in answers], self.timeout))
+            if attempt or sent is None:
+                self.reader.clear()
+                self.send(packet)
+                timeout, data = self.timeout, b""
+            else:
+                timeout, data = self.timeout - (time.monotonic() - sent[0]), sent[1]
+            answers.update(self._receive([i for i in ids if i not in answers], timeout, data))
             if len(answers) == len(ids):
                 return answers
         self.timeouts += 1
         raise ServoTimeout([i for i in ids if i not in answers])
 
+    def sync_read(self, replies: dxl.SyncReadReplies, before: bytes = b"") -> list[tuple[int, bytes]]:
+        """The SYNC_READ of replies: (error byte, data) of each servo, in order; `before`, packets
+        that have no answer (the goals), go out in the same write, just ahead of it. The lean path
+        of every cycle: one write, one read of the answers' exact size (it returns when they are
+        all in, or at the port's timeout) and one check of them. When the answers are anything
+        but the expected, `request` takes over with the bytes read: the full parser, the timeout,
+        the retries (of the SYNC_READ alone) and ServoTimeout, as for any request."""
+        self.reader.clear()
+        sent_at = time.monotonic()
+        self.send_frame(before + replies.request_bytes)
+        try:
+            data = self.port.read(replies.size)
+        except Exception as e:
+            raise BackendError(f"the serial line was lost: {e}") from None
+        answers = replies.parse(data)
+        if answers is not None:
+            return answers
+        packets = self.request(replies.request, replies.ids, sent=(sent_at, data))
+        return [(packets[i].error, packets[i].params) for i in replies.ids]
+
     def write(self, servo_id: int, name: str, value: int) -> dxl.Packet:
         field = ct.field(name)
         reply = self.request(dxl.write(servo_id, field.address, ct.encode(name, value)), [servo_id])[servo_id]
-        _check_accepted(reply, f"{name} = {value}")
+        _check_accepted(servo_id, reply.error, f"{name} = {value}")
         return reply
 
     def read(self, servo_id: int, name: str) -> int:
         field = ct.field(name)
         reply = self.request(dxl.read(servo_id, field.address, field.size), [servo_id])[servo_id]
-        _check_accepted(reply, f"a read of {name}")
-        _check_length(reply, field.size)
+        _check_accepted(servo_id, reply.error, f"a read of {name}")
+        _check_length(servo_id, reply.params, field.size)
         return ct.decode(name, reply.params)
 
     def sync_write(self, name: str, values: dict[int, int]) -> None:
@@ -138,6 +173,9 @@ class SerialBackend(Backend):
         self.ids = self.arm_ids + ([settings.gripper_id] if settings.gripper_id is not None else [])
         self._alarms: list[Alarm] = []
         self._torque = False
+        # The two packets of every cycle, laid out once (the goals of all servos, the feedback of all).
+        self._feedback = dxl.SyncReadReplies(FEEDBACK_ADDRESS, FEEDBACK_LENGTH, self.ids)
+        self._goal_frames = dxl.SyncWriteFrames(GOAL.address, GOAL.size, self.ids, signed=True)
         self.bus = Bus(_open_port(port, settings.baudrate), settings.timeout, settings.retries)
         try:
             self._start_up()
@@ -152,7 +190,7 @@ class SerialBackend(Backend):
         self._check_servos()
         try:
             self._configure()
-            self._joints, self._gripper = self._decode_feedback(self.bus.request(self._feedback_request(), self.ids))
+            self._joints, self._gripper = self._decode_feedback(self.bus.sync_read(self._feedback))
         except ServoTimeout as e:
             names = ", ".join(self._name(i) for i in e.ids)
             raise BackendError(f"{names} does not answer at start-up (after {self.settings.retries} retries): "
@@ -220,13 +258,14 @@ class SerialBackend(Backend):
         s = self.settings
         return round(s.gripper_closed + (s.gripper_open - s.gripper_closed) * ratio / 100.0)
 
-    def _feedback_request(self) -> dxl.Packet:
-        return dxl.sync_read(FEEDBACK_ADDRESS, FEEDBACK_LENGTH, self.ids)
-
-    def _read_feedback(self) -> tuple[tuple[float, ...], float]:
-        """The arm's position now; the last one known when a servo does not answer (an alarm)."""
-        replies = self._request(self._feedback_request(), self.ids)
-        if replies is None:
+    def _read_feedback(self, goals: bytes = b"") -> tuple[tuple[float, ...], float]:
+        """The arm's position now (the goals' frame sent first, in the same write); the last one
+        known when a servo does not answer (an alarm)."""
+        try:
+            replies = self.bus.sync_read(self._feedback, goals)
+        except ServoTimeout as e:
+            names = ", ".join(self._name(i) for i in e.ids)
+            self._raise(ALARM_NO_ANSWER, f"{names} does not answer (after {self.settings.retries} retries)")
             return self._joints, self._gripper
         try:
             return self._decode_feedback(replies)
@@ -234,33 +273,22 @@ class SerialBackend(Backend):
             self._raise(ALARM_LINK, f"{self._name(e.servo_id)} {e.problem}")
             return self._joints, self._gripper
 
-    def _decode_feedback(self, replies: dict[int, dxl.Packet]) -> tuple[tuple[float, ...], float]:
-        for servo_id in self.ids:
-            _check_accepted(replies[servo_id], "the read of its position")
-            _check_length(replies[servo_id], FEEDBACK_LENGTH)
+    def _decode_feedback(self, replies: list[tuple[int, bytes]]) -> tuple[tuple[float, ...], float]:
+        """Joints and gripper of the feedback's (error byte, data) of each servo, in the order of ids."""
+        for servo_id, (error, data) in zip(self.ids, replies):
+            _check_accepted(servo_id, error, "the read of its position")
+            _check_length(servo_id, data, FEEDBACK_LENGTH)
         s = self.settings
-        joints = tuple(
-            ct.counts_to_degrees(dxl.unpack_s32(replies[i].params, 6), z, d)
-            for i, z, d in zip(self.arm_ids, s.zero, s.direction)
-        )
+        counts = [int.from_bytes(data[POSITION_OFFSET : POSITION_OFFSET + 4], "little", signed=True) for _, data in replies]
+        joints = tuple(ct.counts_to_degrees(c, z, d) for c, z, d in zip(counts, s.zero, s.direction))
         gripper = 0.0
         if s.gripper_id is not None:
-            counts = dxl.unpack_s32(replies[s.gripper_id].params, 6)
             span = s.gripper_open - s.gripper_closed
-            gripper = 100.0 * (counts - s.gripper_closed) / span if span else 0.0
-        for servo_id, reply in replies.items():
-            if reply.error & dxl.ALERT_BIT:
+            gripper = 100.0 * (counts[-1] - s.gripper_closed) / span if span else 0.0
+        for servo_id, (error, _) in zip(self.ids, replies):
+            if error & dxl.ALERT_BIT:
                 self._hardware_alarm(servo_id)
         return joints, gripper
-
-    def _request(self, packet: dxl.Packet, ids: list[int]):
-        """A request whose silence is an alarm, not an exception."""
-        try:
-            return self.bus.request(packet, ids)
-        except ServoTimeout as e:
-            names = ", ".join(self._name(i) for i in e.ids)
-            self._raise(ALARM_NO_ANSWER, f"{names} does not answer (after {self.settings.retries} retries)")
-            return None
 
     def _hardware_alarm(self, servo_id: int) -> None:
         try:
@@ -300,12 +328,16 @@ class SerialBackend(Backend):
         self._goal_joints, self._goal_gripper = joints, gripper
 
     def step(self, dt: float) -> None:
+        """The cycle's SYNC_WRITE of the goals (with torque on) and SYNC_READ of the feedback,
+        both in one write to the port: on the wire they follow each other as they would anyway."""
+        frame = b""
         if self._torque:
-            goals = self._to_counts(self._goal_joints)
-            if self.settings.gripper_id is not None:
-                goals[self.settings.gripper_id] = self._gripper_counts(self._goal_gripper)
-            self.bus.sync_write("Goal Position", goals)
-        self._joints, self._gripper = self._read_feedback()
+            s = self.settings
+            goals = [ct.degrees_to_counts(q, z, d) for q, z, d in zip(self._goal_joints, s.zero, s.direction)]
+            if s.gripper_id is not None:
+                goals.append(self._gripper_counts(self._goal_gripper))
+            frame = self._goal_frames.frame(goals)
+        self._joints, self._gripper = self._read_feedback(frame)
 
     def feedback(self) -> tuple[tuple[float, ...], float]:
         return self._joints, self._gripper
@@ -330,15 +362,16 @@ class SerialBackend(Backend):
             pass
 
 
-def _check_accepted(reply: dxl.Packet, what: str) -> None:
-    """ServoReplyError when the status packet carries an error number (the alert bit alone is not one)."""
-    if reply.error & ~dxl.ALERT_BIT:
-        raise ServoReplyError(reply.id, f"refuses {what} ({dxl.describe_error(reply.error & ~dxl.ALERT_BIT)})")
+def _check_accepted(servo_id: int, error: int, what: str) -> None:
+    """ServoReplyError when a status packet's error byte carries an error number (the alert bit
+    alone is not one)."""
+    if error & ~dxl.ALERT_BIT:
+        raise ServoReplyError(servo_id, f"refuses {what} ({dxl.describe_error(error & ~dxl.ALERT_BIT)})")
 
 
-def _check_length(reply: dxl.Packet, length: int) -> None:
-    if len(reply.params) < length:
-        raise ServoReplyError(reply.id, f"sent {len(reply.params)} bytes of data where {length} were asked for")
+def _check_length(servo_id: int, data: bytes, length: int) -> None:
+    if len(data) < length:
+        raise ServoReplyError(servo_id, f"sent {len(data)} bytes of data where {length} were asked for")
 
 
 def _open_port(url: str, baudrate: int):

@@ -12,11 +12,17 @@ first FF to the last parameter, stuffed. Multi-byte values are little-endian.
 
 `Packet.encode()` and the builders make packets; `PacketReader` takes a byte
 stream in any chunks and returns the packets in it, skipping garbage and
-packets whose CRC does not match. Source: the ROBOTIS e-Manual, Protocol 2.0.
+packets whose CRC does not match. For the two packets of every control cycle
+there is a lean path, built once and used at each cycle: `SyncWriteFrames`
+packs a SYNC_WRITE's values into a prebuilt frame, and `SyncReadReplies`
+checks the answers to a SYNC_READ as one block of known size, without a
+Packet each, and says when they are anything but the expected (the full
+reader then takes them). Source: the ROBOTIS e-Manual, Protocol 2.0.
 """
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 # Instructions.
@@ -111,9 +117,9 @@ def _crc_of_byte(byte: int) -> int:
 _CRC_TABLE = tuple(_crc_of_byte(i) for i in range(256))
 
 
-def crc16(data: bytes) -> int:
-    """CRC-16 of the e-Manual: polynomial 0x8005, initial 0, no reflection (CRC-16/UMTS)."""
-    crc = 0
+def crc16(data: bytes, crc: int = 0) -> int:
+    """CRC-16 of the e-Manual: polynomial 0x8005, initial 0, no reflection (CRC-16/UMTS).
+    crc: the CRC of the bytes before data, to go on from (a prefix computed once)."""
     for byte in data:
         crc = ((crc << 8) ^ _CRC_TABLE[((crc >> 8) ^ byte) & 0xFF]) & 0xFFFF
     return crc
@@ -499,3 +505,77 @@ def _partial_header(buf: bytearray) -> int:
         if len(buf) >= n and buf[-n:] == HEADER[:n]:
             return n
     return 0
+
+
+# --- The packets of every control cycle, fast -------------------------------------------
+
+_VALUE_FORMATS = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
+
+
+class SyncWriteFrames:
+    """SYNC_WRITEs of one register to the same servos, again and again (the goals of every cycle):
+    the header, the address and the IDs are laid out once, and `frame(values)` packs the values
+    into them. The bytes are those of `sync_write(...).encode()`, stuffing included."""
+
+    def __init__(self, address: int, size: int, ids, signed: bool = False):
+        self.address, self.size, self.signed = address, size, signed
+        self.ids = [_check_id(i) for i in ids]
+        self._struct = struct.Struct("<" + ("B" + _VALUE_FORMATS[size, signed]) * len(self.ids))
+        self._args = [0] * (2 * len(self.ids))
+        self._args[0::2] = self.ids
+        self._start = bytes((SYNC_WRITE,)) + u16(address) + u16(size)  # the body up to the first ID
+        self._head = HEADER + bytes((BROADCAST_ID,)) + u16(len(self._start) + len(self.ids) * (1 + size) + 2)
+        self._crc = crc16(self._head + self._start)
+
+    def frame(self, values) -> bytes:
+        """The packet on the wire that writes values[k] to the k-th ID."""
+        args = self._args
+        args[1::2] = values
+        try:
+            blocks = self._struct.pack(*args)
+        except struct.error:  # a value that does not fit: the builder says which, as it always did
+            return self._general(values)
+        if _PATTERN in blocks:  # the data needs stuffing (no goal of a joint's range does)
+            return self._general(values)
+        frame = self._head + self._start + blocks
+        return frame + u16(crc16(blocks, self._crc))
+
+    def _general(self, values) -> bytes:
+        data = {i: pack(v, self.size, self.signed) for i, v in zip(self.ids, values)}
+        return sync_write(self.address, self.size, data).encode()
+
+
+class SyncReadReplies:
+    """The answers to one SYNC_READ asked again and again (the feedback of every cycle), read
+    as one block: each servo's status packet has a known size, so all of them together have
+    one, and `parse` checks the block against the headers it must have, without a Packet each.
+
+    Anything unusual (a reply missing, short, late or corrupted, stray bytes, stuffed data, a
+    servo refusing the read) makes `parse` return None: the caller then hands the bytes to a
+    PacketReader, which sorts them out as it always has."""
+
+    def __init__(self, address: int, length: int, ids):
+        self.ids = [_check_id(i) for i in ids]
+        self.length = length
+        self.request = sync_read(address, length, self.ids)
+        self.request_bytes = self.request.encode()
+        self.packet_size = 11 + length  # header 4, ID, LEN 2, INST, ERR, the data, CRC 2
+        self.size = self.packet_size * len(self.ids)
+        # Each packet up to its error byte, and its CRC that far.
+        self._heads = [HEADER + bytes((i,)) + u16(length + 4) + bytes((STATUS,)) for i in self.ids]
+        self._crcs = [crc16(head) for head in self._heads]
+
+    def parse(self, data: bytes) -> list[tuple[int, bytes]] | None:
+        """(error byte, data) of each servo in order, when data is exactly their status packets,
+        unstuffed, with good CRCs; None otherwise."""
+        if len(data) != self.size or data.count(_PATTERN) != len(self.ids):
+            return None  # the count: a header and nothing else like one in each packet, so no stuffing
+        out = []
+        start, step = 0, self.packet_size
+        for head, crc in zip(self._heads, self._crcs):
+            end = start + step - 2  # where the CRC is
+            if data[start : start + 8] != head or crc16(data[start + 8 : end], crc) != data[end] | data[end + 1] << 8:
+                return None
+            out.append((data[start + 8], data[start + 9 : end]))
+            start += step
+        return out

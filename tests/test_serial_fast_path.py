@@ -1,0 +1,215 @@
+"""The lean path of every control cycle (protocol.SyncWriteFrames, protocol.SyncReadReplies,
+serial.Bus.sync_read): the same bytes out and the same answers back as the general packets and
+reader, and the general reader taking over whenever the answers are anything but the expected
+(stuffed data, a bad CRC, a missing, short or late answer, stray bytes, a refusal)."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mciscript.backends.dynamixel import protocol as p
+from mciscript.backends.serial import Bus, ServoTimeout
+
+IDS = [2, 3, 4, 5, 6, 7, 8, 9]  # the CRANE-X7's
+ADDRESS, LENGTH = 126, 10  # Present Current, Velocity and Position
+
+
+def feedback(servo_id: int, position: int = 2048, velocity: int = 0, current: int = 0) -> bytes:
+    return p.s16(current) + p.s32(velocity) + p.s32(position)
+
+
+def answers(ids=IDS, **by_id) -> list[p.Packet]:
+    """The status packets of a SYNC_READ of the feedback; by_id: id -> a packet in its place."""
+    return [by_id.get(f"s{i}", p.status(i, 0, feedback(i, 2000 + i))) for i in ids]
+
+
+def wire(packets) -> bytes:
+    return b"".join(packet.encode() for packet in packets)
+
+
+def expected(packets) -> list[tuple[int, bytes]]:
+    return [(packet.error, packet.params) for packet in packets]
+
+
+# --- SyncWriteFrames -------------------------------------------------------------------------
+
+_GOALS = st.lists(st.integers(-(2**31), 2**31 - 1) | st.sampled_from([-131073, -3, -1, 0, 2048, 0xFDFFFF]),
+                  min_size=len(IDS), max_size=len(IDS))
+
+
+@settings(max_examples=300, deadline=None)
+@given(_GOALS)
+def test_a_goal_frame_is_the_sync_write_the_builder_makes(goals):
+    frames = p.SyncWriteFrames(116, 4, IDS, signed=True)
+    assert frames.frame(goals) == p.sync_write(116, 4, {i: p.s32(v) for i, v in zip(IDS, goals)}).encode()
+
+
+def test_a_goal_that_needs_stuffing_is_stuffed():
+    frames = p.SyncWriteFrames(116, 4, IDS, signed=True)
+    goals = [2048] * len(IDS)
+    goals[3] = -131073  # FF FF FD FF on the wire: FF FF FD FD FF
+    frame = frames.frame(goals)
+    assert p.decode(frame) == p.sync_write(116, 4, {i: p.s32(v) for i, v in zip(IDS, goals)})
+    assert b"\xff\xff\xfd\xfd\xff" in frame
+
+
+def test_a_goal_that_does_not_fit_is_refused_as_by_the_builder():
+    frames = p.SyncWriteFrames(116, 4, IDS, signed=True)
+    with pytest.raises(OverflowError):
+        frames.frame([2**31] + [0] * (len(IDS) - 1))
+
+
+def test_frames_can_be_used_again_and_again():
+    frames = p.SyncWriteFrames(116, 4, [1, 2])
+    first = frames.frame([150, 170])
+    frames.frame([1, 2])
+    assert frames.frame([150, 170]) == first == bytes.fromhex(
+        "FF FF FD 00 FE 11 00 83 74 00 04 00 01 96 00 00 00 02 AA 00 00 00 82 87")  # the e-Manual's
+
+
+# --- SyncReadReplies.parse -------------------------------------------------------------------
+
+REPLIES = p.SyncReadReplies(ADDRESS, LENGTH, IDS)
+
+
+def test_the_request_is_the_sync_read_of_the_builder():
+    assert REPLIES.request_bytes == p.sync_read(ADDRESS, LENGTH, IDS).encode()
+    assert REPLIES.size == len(wire(answers()))
+
+
+def test_clean_answers_parse_as_the_reader_reads_them():
+    packets = answers(s5=p.status(5, p.ALERT_BIT, feedback(5, 1)))  # the alert bit: an answer all the same
+    assert REPLIES.parse(wire(packets)) == expected(packets)
+
+
+def test_what_the_reader_must_sort_out_is_not_parsed():
+    good = wire(answers())
+    bad_crc = bytearray(good)
+    bad_crc[30] ^= 0x01
+    cases = {
+        "a missing answer": wire(answers()[:-1]),
+        "a short read": good[:-1],
+        "a bad CRC": bytes(bad_crc),
+        "a stray byte ahead": b"\x00" + good[:-1],
+        "answers in another order": wire(reversed(answers())),
+        "a refusal": wire(answers(s4=p.status(4, p.ERROR_ACCESS))) + b"\x00" * 10,
+        "too little data": wire(answers(s6=p.status(6, 0, feedback(6)[:9]))) + b"\x00",
+        "another servo's answer": wire(answers(s7=p.status(17, 0, feedback(17)))),
+    }
+    for name, data in cases.items():
+        assert REPLIES.parse(data) is None, name
+
+
+def test_stuffed_data_is_left_to_the_reader():
+    # Present Velocity FF FF FD 00 goes out as FF FF FD FD 00: one byte longer.
+    stuffed = p.status(3, 0, p.s16(0) + bytes.fromhex("FF FF FD 00") + p.s32(2048))
+    data = wire(answers(s3=stuffed))
+    assert len(data) == REPLIES.size + 1
+    assert REPLIES.parse(data[: REPLIES.size]) is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.binary(min_size=LENGTH, max_size=LENGTH), min_size=len(IDS), max_size=len(IDS)),
+       st.lists(st.integers(0, 255), min_size=len(IDS), max_size=len(IDS)))
+def test_whatever_parses_is_what_the_reader_reads(datas, errors):
+    packets = [p.status(i, e, d) for i, e, d in zip(IDS, errors, datas)]
+    data = wire(packets)
+    parsed = REPLIES.parse(data[: REPLIES.size])
+    if len(data) == REPLIES.size:  # nothing stuffed
+        assert parsed == expected(packets)
+    else:
+        assert parsed is None
+
+
+# --- Bus.sync_read on a port that answers as told --------------------------------------------
+
+
+class Port:
+    """A port whose answer to each write is the next of `answers` (bytes), given `chunk` bytes
+    a read at most. Counts the reads and writes."""
+
+    def __init__(self, *answers: bytes, chunk: int = 10_000):
+        self.answers = list(answers)
+        self.chunk = chunk
+        self.rx = bytearray()
+        self.written: list[bytes] = []
+        self.reads = 0
+
+    def write(self, data):
+        self.written.append(bytes(data))
+        if self.answers:
+            self.rx += self.answers.pop(0)
+        return len(data)
+
+    @property
+    def in_waiting(self):
+        return len(self.rx)
+
+    def read(self, size=1):
+        self.reads += 1
+        data = bytes(self.rx[: min(size, self.chunk)])
+        del self.rx[: len(data)]
+        return data
+
+
+def test_clean_answers_take_one_write_and_one_read():
+    packets = answers()
+    port = Port(wire(packets))
+    bus = Bus(port, timeout=0.01, retries=2)
+    goals = p.SyncWriteFrames(116, 4, IDS).frame([2048] * len(IDS))
+    assert bus.sync_read(REPLIES, goals) == expected(packets)
+    assert port.written == [goals + REPLIES.request_bytes] and port.reads == 1
+
+
+def test_stuffed_answers_come_back_through_the_reader():
+    stuffed = p.status(3, 0, p.s16(0) + bytes.fromhex("FF FF FD 00") + p.s32(2048))
+    packets = answers(s3=stuffed)
+    bus = Bus(Port(wire(packets)), timeout=0.01, retries=2)
+    assert bus.sync_read(REPLIES) == expected(packets)
+    assert bus.retried == 0 and bus.crc_errors == 0
+
+
+def test_answers_in_pieces_and_after_stray_bytes_come_back():
+    packets = answers()
+    for data, chunk in ((wire(packets), 7), (b"\xff\x00\x12" + wire(packets), 10_000)):
+        bus = Bus(Port(data, chunk=chunk), timeout=0.01, retries=2)
+        assert bus.sync_read(REPLIES) == expected(packets)
+        assert bus.retried == 0
+
+
+def test_a_bad_crc_is_counted_and_the_read_asked_again():
+    packets = answers()
+    bad = bytearray(wire(packets))
+    bad[-1] ^= 0xFF  # the last servo's CRC
+    port = Port(bytes(bad), wire(packets))
+    bus = Bus(port, timeout=0.01, retries=2)
+    goals = p.SyncWriteFrames(116, 4, IDS).frame([2048] * len(IDS))
+    assert bus.sync_read(REPLIES, goals) == expected(packets)
+    assert bus.crc_errors == 1 and bus.retried == 1
+    assert port.written[1] == REPLIES.request_bytes  # the retry asks again; the goals went out once
+
+
+def test_a_refusal_comes_back_as_the_servo_sent_it():
+    packets = answers(s4=p.status(4, p.ERROR_ACCESS))
+    bus = Bus(Port(wire(packets)), timeout=0.01, retries=2)
+    assert bus.sync_read(REPLIES) == expected(packets)
+    assert bus.retried == 0
+
+
+def test_a_servo_that_stays_silent_is_named_after_the_retries():
+    port = Port(*[wire(answers()[:5] + answers()[6:])] * 3)  # servo 7 never answers
+    bus = Bus(port, timeout=0.005, retries=2)
+    with pytest.raises(ServoTimeout) as caught:
+        bus.sync_read(REPLIES)
+    assert caught.value.ids == [7]
+    assert bus.retried == 2 and bus.timeouts == 1 and len(port.written) == 3
+
+
+def test_a_silent_servo_that_answers_a_retry_is_not_a_timeout():
+    packets = answers()
+    port = Port(wire(packets[:5] + packets[6:]), wire(packets))
+    bus = Bus(port, timeout=0.005, retries=2)
+    assert bus.sync_read(REPLIES) == expected(packets)
+    assert bus.retried == 1 and bus.timeouts == 0
