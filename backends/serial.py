@@ -19,6 +19,8 @@ cause; at the end the arm holds (or, as the profile says, torque goes off).
 
 from __future__ import annotations
 
+import os
+import select
 import time
 
 from mciscript.backends.base import Backend, BackendError
@@ -65,6 +67,14 @@ class Bus:
         self.reader = dxl.PacketReader()
         self.timeouts = 0
         self.retried = 0
+        # A device on a POSIX system: the cycle's write and read go to its file descriptor straight
+        # (pyserial's read and write cost more than the rest of a cycle's I/O); any other port
+        # (a URL: socket://, dxlsim://...) through pyserial.
+        self._fd = _posix_fd(port)
+        if self._fd is not None:
+            self._poll = select.poll()
+            self._poll.register(self._fd, select.POLLIN)
+            self._read_timeout = port.timeout
 
     @property
     def crc_errors(self) -> int:
@@ -75,8 +85,42 @@ class Bus:
 
     def send_frame(self, data: bytes) -> None:
         try:
-            self.port.write(data)
+            if self._fd is not None:
+                try:
+                    sent = os.write(self._fd, data)  # the descriptor does not block: it takes what fits
+                except BlockingIOError:
+                    sent = 0
+                except OSError as e:
+                    raise OSError(f"write failed: {e}") from None  # in pyserial's words
+                if sent == len(data):
+                    return
+                data = data[sent:]
+            self.port.write(data)  # waits for room, up to the port's write timeout
         except Exception as e:  # pyserial raises SerialException, OSError, or its own per URL handler
+            raise BackendError(f"the serial line was lost: {e}") from None
+
+    def _read_answers(self, size: int) -> bytes:
+        """Up to size bytes: all of them, or what came before the port's read timeout."""
+        try:
+            if self._fd is None:
+                return self.port.read(size)
+            data = b""
+            deadline = time.monotonic() + self._read_timeout
+            while len(data) < size:
+                left = deadline - time.monotonic()
+                if left <= 0 or not self._poll.poll(left * 1000.0):
+                    break
+                try:
+                    chunk = os.read(self._fd, size - len(data))
+                except BlockingIOError:
+                    continue
+                except OSError as e:
+                    raise OSError(f"read failed: {e}") from None
+                if not chunk:  # readable, and nothing to read: as pyserial says it
+                    raise OSError("device reports readiness to read but returned no data (device disconnected?)")
+                data += chunk
+            return data
+        except Exception as e:
             raise BackendError(f"the serial line was lost: {e}") from None
 
     def _receive(self, ids: list[int], timeout: float, data: bytes = b"") -> dict[int, dxl.Packet]:
@@ -129,10 +173,7 @@ class Bus:
         self.reader.clear()
         sent_at = time.monotonic()
         self.send_frame(before + replies.request_bytes)
-        try:
-            data = self.port.read(replies.size)
-        except Exception as e:
-            raise BackendError(f"the serial line was lost: {e}") from None
+        data = self._read_answers(replies.size)
         answers = replies.parse(data)
         if answers is not None:
             return answers
@@ -372,6 +413,15 @@ def _check_accepted(servo_id: int, error: int, what: str) -> None:
 def _check_length(servo_id: int, data: bytes, length: int) -> None:
     if len(data) < length:
         raise ServoReplyError(servo_id, f"sent {len(data)} bytes of data where {length} were asked for")
+
+
+def _posix_fd(port) -> int | None:
+    """The file descriptor of a device that pyserial opened on a POSIX system, else None."""
+    try:
+        from serial.serialposix import Serial as PosixSerial
+    except ImportError:  # not a POSIX system
+        return None
+    return port.fileno() if isinstance(port, PosixSerial) else None
 
 
 def _open_port(url: str, baudrate: int):

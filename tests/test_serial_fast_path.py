@@ -10,7 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mciscript.backends.dynamixel import protocol as p
+from mciscript.backends.dynamixel import servo_bus
 from mciscript.backends.serial import Bus, ServoTimeout
+from mciscript.errors import BackendError
 
 IDS = [2, 3, 4, 5, 6, 7, 8, 9]  # the CRANE-X7's
 ADDRESS, LENGTH = 126, 10  # Present Current, Velocity and Position
@@ -213,3 +215,51 @@ def test_a_silent_servo_that_answers_a_retry_is_not_a_timeout():
     bus = Bus(port, timeout=0.005, retries=2)
     assert bus.sync_read(REPLIES) == expected(packets)
     assert bus.retried == 1 and bus.timeouts == 0
+
+
+# --- On a device: the file descriptor's path -------------------------------------------------
+
+
+@pytest.fixture
+def pty_port():
+    """A port opened as the serial backend opens a device, on a pty served by the simulated
+    CRANE-X7 (at rest, torque off: its answers do not change); yields (servos, served, port)."""
+    import mciscript.backends.serial as backend_serial
+
+    servos = servo_bus.crane_x7_bus()
+    with servo_bus.PtyServoBus(servos, poll=0.001) as served:
+        port = backend_serial._open_port(served.path, 3_000_000)
+        try:
+            yield servos, served, port
+        finally:
+            port.close()
+
+
+def test_on_a_device_the_cycle_reads_and_writes_its_descriptor(pty_port, monkeypatch):
+    servos, _, port = pty_port
+    bus = Bus(port, timeout=1.0, retries=0)
+    want = [(packet.error, packet.params) for packet in map(bus.request(REPLIES.request, IDS).get, IDS)]
+    bus._read_timeout = 1.0  # however slow this machine is, the whole answer comes within it
+    monkeypatch.setattr(port, "read", lambda *args: pytest.fail("pyserial's read"))
+    monkeypatch.setattr(port, "write", lambda *args: pytest.fail("pyserial's write"))
+    goals = p.SyncWriteFrames(116, 4, IDS, signed=True).frame([2100] * len(IDS))
+    assert bus.sync_read(REPLIES, goals) == want
+    assert servos[2]["Goal Position"] == 2100  # the goals went out ahead of the read
+
+
+def test_on_a_device_a_silent_servo_is_named_after_the_retries(pty_port):
+    servos, _, port = pty_port
+    servos[5].silent = True
+    bus = Bus(port, timeout=0.05, retries=1)
+    with pytest.raises(ServoTimeout) as caught:
+        bus.sync_read(REPLIES)
+    assert caught.value.ids == [5] and bus.retried == 1
+
+
+def test_a_device_that_goes_away_is_a_lost_line(pty_port):
+    _, served, port = pty_port
+    bus = Bus(port, timeout=0.05, retries=0)
+    served.close()  # the other end of the line is gone
+    with pytest.raises(BackendError, match="the serial line was lost"):
+        for _ in range(3):  # the first write may still find room in the line's buffer
+            bus.sync_read(REPLIES)

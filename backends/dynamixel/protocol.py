@@ -524,7 +524,7 @@ class SyncWriteFrames:
         self._args = [0] * (2 * len(self.ids))
         self._args[0::2] = self.ids
         self._start = bytes((SYNC_WRITE,)) + u16(address) + u16(size)  # the body up to the first ID
-        self._head = HEADER + bytes((BROADCAST_ID,)) + u16(len(self._start) + len(self.ids) * (1 + size) + 2)
+        self._head = HEADER + bytes((BROADCAST_ID,)) + u16(len(self._start) + self._struct.size + 2)
         self._crc = crc16(self._head + self._start)
 
     def frame(self, values) -> bytes:
@@ -537,8 +537,7 @@ class SyncWriteFrames:
             return self._general(values)
         if _PATTERN in blocks:  # the data needs stuffing (no goal of a joint's range does)
             return self._general(values)
-        frame = self._head + self._start + blocks
-        return frame + u16(crc16(blocks, self._crc))
+        return self._head + self._start + blocks + u16(crc16(blocks, self._crc))
 
     def _general(self, values) -> bytes:
         data = {i: pack(v, self.size, self.signed) for i, v in zip(self.ids, values)}
@@ -561,21 +560,18 @@ class SyncReadReplies:
         self.request_bytes = self.request.encode()
         self.packet_size = 11 + length  # header 4, ID, LEN 2, INST, ERR, the data, CRC 2
         self.size = self.packet_size * len(self.ids)
-        # Each packet up to its error byte, and its CRC that far.
-        self._heads = [HEADER + bytes((i,)) + u16(length + 4) + bytes((STATUS,)) for i in self.ids]
-        self._crcs = [crc16(head) for head in self._heads]
+        # Each packet as three fields: up to INST (its header), ERR and the data, the CRC.
+        self._layout = struct.Struct("<" + f"8s{1 + length}sH" * len(self.ids))
+        self._heads = tuple(HEADER + bytes((i,)) + u16(length + 4) + bytes((STATUS,)) for i in self.ids)
+        self._crcs = tuple(crc16(head) for head in self._heads)  # each packet's CRC that far
 
     def parse(self, data: bytes) -> list[tuple[int, bytes]] | None:
         """(error byte, data) of each servo in order, when data is exactly their status packets,
         unstuffed, with good CRCs; None otherwise."""
         if len(data) != self.size or data.count(_PATTERN) != len(self.ids):
             return None  # the count: a header and nothing else like one in each packet, so no stuffing
-        out = []
-        start, step = 0, self.packet_size
-        for head, crc in zip(self._heads, self._crcs):
-            end = start + step - 2  # where the CRC is
-            if data[start : start + 8] != head or crc16(data[start + 8 : end], crc) != data[end] | data[end + 1] << 8:
-                return None
-            out.append((data[start + 8], data[start + 9 : end]))
-            start += step
-        return out
+        fields = self._layout.unpack(data)
+        bodies = fields[1::3]
+        if fields[0::3] != self._heads or tuple(map(crc16, bodies, self._crcs)) != fields[2::3]:
+            return None
+        return [(body[0], body[1:]) for body in bodies]
