@@ -49,13 +49,14 @@ from mciscript.mcitypes import RID_OK
 MAX_BACKLOG = 0.2  # s of physics a simulating backend makes up at once; beyond it the run is in slow motion
 SAMPLE_PUSH_PERIOD = 0.05  # s between pushes of observed cycles while the parent waits
 REALTIME_PRIORITY = 10  # SCHED_FIFO 1..99: above ordinary programs, below the kernel's own threads
-FAILED_POLL = 0.5
+FAILED_POLL = 0.5  # s between looks at whether the parent is still there, once the backend failed
 # s a request that is answered between two cycles may take: far beyond any cycle (a servo that does
 # not answer costs its retries, at most 3 s), so only a loop that is stuck runs into it.
 REPLY_TIMEOUT = 30.0
 _WAITS = frozenset({"wait_until", "sync"})
-_WAKE_UP = 0.25  # s: the longest a wait for a reply sleeps at once  # s between looks at whether the parent is still there, once the backend failed
+_WAKE_UP = 0.25  # s: the longest a wait for a reply sleeps at once
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_SELECT_LIMIT = 1024  # FD_SETSIZE on Linux and macOS: select() takes only descriptors below it
 
 
 class LoopEnded(BackendError):
@@ -468,13 +469,23 @@ class _Loop:
         self.closing = False
         kernel.on_motion_start = self._note_start
         self._started = False
-        # One poll object for the life of the loop: Connection.poll builds a selector every call,
-        # which costs more than the rest of a quiet cycle's waiting.
-        self._poll = select.poll()
-        self._poll.register(conn.fileno(), select.POLLIN)
+        # The wait for a request, which is also the wait for the next cycle, must end on time to
+        # the microsecond: poll's timeout is whole milliseconds, rounded up, so a cycle waited for
+        # with poll started up to 1 ms late (a 2 ms cycle's intervals spread from 1 to 3 ms).
+        # select has no such rounding, but takes only descriptors below FD_SETSIZE. Either is
+        # made once: Connection.poll builds a selector every call, which costs more than the rest
+        # of a quiet cycle's waiting.
+        fd = conn.fileno()
+        self._fds = [fd]
+        self._poll = None
+        if fd >= _SELECT_LIMIT:
+            self._poll = select.poll()
+            self._poll.register(fd, select.POLLIN)
 
     def _readable(self, seconds: float) -> bool:
         """A request (or the parent's end) is there to read, waiting up to `seconds` for it."""
+        if self._poll is None:
+            return bool(select.select(self._fds, (), (), max(0.0, seconds))[0])
         return bool(self._poll.poll(max(0.0, seconds) * 1000.0))
 
     # ---- the loop --------------------------------------------------------------------------
