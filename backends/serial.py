@@ -316,9 +316,13 @@ class SerialBackend(Backend):
 
     def _decode_feedback(self, replies: list[tuple[int, bytes]]) -> tuple[tuple[float, ...], float]:
         """Joints and gripper of the feedback's (error byte, data) of each servo, in the order of ids."""
+        alerts = []
         for servo_id, (error, data) in zip(self.ids, replies):
-            _check_accepted(servo_id, error, "the read of its position")
-            _check_length(servo_id, data, FEEDBACK_LENGTH)
+            if error & ~dxl.ALERT_BIT or len(data) < FEEDBACK_LENGTH:
+                _check_accepted(servo_id, error, "the read of its position")
+                _check_length(servo_id, data, FEEDBACK_LENGTH)
+            if error:  # the alert bit alone
+                alerts.append(servo_id)
         s = self.settings
         counts = [int.from_bytes(data[POSITION_OFFSET : POSITION_OFFSET + 4], "little", signed=True) for _, data in replies]
         joints = tuple(ct.counts_to_degrees(c, z, d) for c, z, d in zip(counts, s.zero, s.direction))
@@ -326,9 +330,8 @@ class SerialBackend(Backend):
         if s.gripper_id is not None:
             span = s.gripper_open - s.gripper_closed
             gripper = 100.0 * (counts[-1] - s.gripper_closed) / span if span else 0.0
-        for servo_id, (error, _) in zip(self.ids, replies):
-            if error & dxl.ALERT_BIT:
-                self._hardware_alarm(servo_id)
+        for servo_id in alerts:
+            self._hardware_alarm(servo_id)
         return joints, gripper
 
     def _hardware_alarm(self, servo_id: int) -> None:

@@ -112,6 +112,18 @@ def test_stuffed_data_is_left_to_the_reader():
     assert REPLIES.parse(data[: REPLIES.size]) is None
 
 
+def test_a_short_answer_that_stuffing_makes_the_right_size_is_left_to_the_reader():
+    # Nine bytes of data with FF FF FD in them go out as ten: the frame has the size and the LEN
+    # of a whole answer, but the servo sent one byte too few.
+    short = p.status(5, 0, bytes.fromhex("00 00 FF FF FD 00 00 08 00"))
+    packets = answers(s5=short)
+    data = wire(packets)
+    assert len(data) == REPLIES.size
+    assert REPLIES.parse(data) is None
+    bus = Bus(Port(data), timeout=0.01, retries=2)
+    assert bus.sync_read(REPLIES) == expected(packets)  # nine bytes, for the caller to refuse
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.binary(min_size=LENGTH, max_size=LENGTH), min_size=len(IDS), max_size=len(IDS)),
        st.lists(st.integers(0, 255), min_size=len(IDS), max_size=len(IDS)))
@@ -263,3 +275,82 @@ def test_a_device_that_goes_away_is_a_lost_line(pty_port):
     with pytest.raises(BackendError, match="the serial line was lost"):
         for _ in range(3):  # the first write may still find room in the line's buffer
             bus.sync_read(REPLIES)
+
+
+# --- The serial backend's cycle ---------------------------------------------------------------
+
+
+@pytest.fixture
+def backend(monkeypatch):
+    """The serial backend on a simulated CRANE-X7 in this process (on simulated time), servo on;
+    yields (backend, servos)."""
+    from mciscript.backends.serial import SerialBackend
+    from mciscript.profile import load_profile
+
+    servos = servo_bus.crane_x7_bus(clock=servo_bus.SimClock())  # time passes when the test says
+    servo_bus.register_bus("fast_path_arm", servos)
+    backend = SerialBackend(load_profile("crane_x7"), "dxlsim://fast_path_arm")
+    try:
+        backend.set_servo(True)
+        yield backend, servos
+    finally:
+        backend.close()
+        servo_bus.unregister_bus("fast_path_arm")
+
+
+def answer_of(servos, servo_id: int, replace):
+    """The bus answers the SYNC_READs with replace(status packet) for servo_id."""
+    original = servos.receive
+
+    def receive(data):
+        packets = [replace(q) if q.id == servo_id else q for q in dxl_packets(original(data))]
+        return b"".join(q.encode() for q in packets)
+
+    servos.receive = receive
+
+
+def dxl_packets(data: bytes):
+    reader = p.PacketReader()
+    reader.feed(data)
+    return reader.packets()
+
+
+def test_each_cycle_sends_the_goals_and_reads_the_arm(backend):
+    backend, servos = backend
+    joints, _ = backend.feedback()
+    target = (joints[0] + 1.0,) + tuple(joints[1:])
+    backend.command(target, 50.0)
+    backend.step(0.005)
+    assert servos[2]["Goal Position"] == 2048 + round(1.0 / (360 / 4096))
+    assert servos[9]["Goal Position"] == round(1991 + (3072 - 1991) * 0.5)
+    servos.advance(0.5)
+    backend.step(0.005)
+    assert backend.feedback()[0][0] == pytest.approx(target[0], abs=0.1)
+    assert backend.poll_alarms() == []
+
+
+def test_a_reply_without_its_data_in_a_cycle_is_an_alarm_naming_the_servo(backend):
+    backend, servos = backend
+    answer_of(servos, 7, lambda q: p.status(7, q.error, q.params[:4]))
+    before = backend.feedback()
+    backend.step(0.005)
+    assert [a.description for a in backend.poll_alarms()] == ["servo 7 (J6) sent 4 bytes of data where 10 were asked for"]
+    assert backend.feedback() == before  # the last position known
+
+
+def test_a_stuffed_reply_in_a_cycle_reads_as_any_other(backend):
+    backend, servos = backend
+    # Present Velocity FF FF FD 00 (goes out stuffed); the position is left as it was.
+    answer_of(servos, 4, lambda q: p.status(4, q.error, q.params[:2] + bytes.fromhex("FF FF FD 00") + q.params[6:]))
+    want = backend.feedback()
+    backend.step(0.005)
+    assert backend.feedback()[0] == pytest.approx(want[0], abs=0.1)
+    assert backend.poll_alarms() == [] and backend.bus.crc_errors == 0
+
+
+def test_the_alert_bit_in_a_cycle_reads_the_hardware_error(backend):
+    backend, servos = backend
+    servos[6].inject_hardware_error(1 << 2)  # overheating, on J5's servo
+    backend.step(0.005)
+    [alarm] = backend.poll_alarms()
+    assert "servo 6 (J5) reports a hardware error" in alarm.description and "overheat" in alarm.description.lower()
