@@ -505,7 +505,8 @@ class _Loop:
                 self._answer_waiter()
                 if self.parent_gone and self.kernel.is_idle():
                     break
-                self._serve_waiting_requests()
+                if time.monotonic() >= self.next_due:  # else the wait below serves them as they come
+                    self._serve_waiting_requests()
                 continue
             deadline = min(self.next_due, self._waiter_deadline())
             self._wait_for_requests(max(0.0, deadline - now))
@@ -527,8 +528,8 @@ class _Loop:
             self._parent_went_away()
 
     def _serve_waiting_requests(self) -> None:
-        """The requests that came in during the cycle; at least one even when the next cycle
-        is due already (a cycle that takes longer than the cycle time must not starve them)."""
+        """The requests that came in during a cycle after which the next is due already: at least
+        one (a cycle that takes longer than the cycle time must not starve them)."""
         if self.parent_gone:
             return
         try:
