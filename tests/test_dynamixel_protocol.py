@@ -99,17 +99,27 @@ def test_the_crc_of_each_golden_packet_is_its_last_two_bytes(build, wire):
     assert p.crc16(frame[:-2]) == frame[-2] | frame[-1] << 8
 
 
-def test_the_crc_table_matches_the_bitwise_definition():
-    def bitwise(data):
-        crc = 0
-        for byte in data:
-            crc ^= byte << 8
-            for _ in range(8):
-                crc = ((crc << 1) ^ 0x8005) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-        return crc
+def bitwise(data):
+    """The CRC by its definition, a bit at a time."""
+    crc = 0
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
 
+
+def test_the_crc_table_matches_the_bitwise_definition():
     for data in (b"\x00", b"\xff", bytes(range(256)), b"\xff\xff\xfd\x00\x01\x03\x00\x01"):
         assert p.crc16(data) == bitwise(data)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=60), st.binary(max_size=12))
+def test_the_crc_goes_on_from_the_crc_of_a_start(data, start):
+    # The lean path goes on from the CRC of a header computed once: the same CRC as over the whole.
+    assert p.crc16(data, p.crc16(start)) == p.crc16(start + data)
+    assert p.crc16(start + data) == bitwise(start + data)
 
 
 def test_status_packets_with_an_error_byte():
