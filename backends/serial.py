@@ -5,9 +5,10 @@ Position to every servo (the gripper included), and one SYNC_READ of Present
 Current, Velocity and Position brings the feedback back. Both go out in one
 write, from frames laid out once, and the answers come in as one read of their
 known size, checked as a block (`Bus.sync_read`); anything unusual in them
-goes to the general reader, with its retries. Time is the wall clock's. The port is any pyserial URL or device: `/dev/ttyUSB0`,
-`socket://host:port`, `rfc2217://...`, or `dxlsim://crane_x7` (a simulated bus,
-for trying programs and for the tests).
+goes to the general reader, with its retries. Time is the wall clock's. The
+port is any pyserial URL or device: `/dev/ttyUSB0`, `socket://host:port`,
+`rfc2217://...`, or `dxlsim://crane_x7` (a simulated bus, for trying programs
+and for the tests); a device's cycle goes to its file descriptor straight.
 
 Safety, as docs/serial.md says: every servo of the profile is pinged and its
 model checked before anything else; at servo on the present positions are
