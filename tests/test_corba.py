@@ -426,3 +426,11 @@ def test_a_server_whose_arm_is_unplugged_ends_with_exit_4(tmp_path):
     assert server.returncode == 4
     assert "error:" in server.stderr.read()
     assert list(iors.iterdir()) == []
+
+
+def test_serve_says_when_the_naming_service_cannot_be_reached(tmp_path):
+    run = mci("serve", "--backend", "kinematic", "--naming", f"corbaloc::127.0.0.1:{free_port()}/NameService",
+              "--ior-dir", str(tmp_path / "iors"))
+    assert run.returncode == 2
+    assert "cannot bind the names in the naming service" in run.stderr and "Traceback" not in run.stderr
+    assert not (tmp_path / "iors").exists() or list((tmp_path / "iors").iterdir()) == []
