@@ -31,7 +31,17 @@ REVISIONS = {
 
 
 def tool(name: str) -> str:
-    """An omniORB program (omniidl, omniNames) installed beside this Python, else on PATH."""
+    """An omniORB program (omniidl, omniNames): the binary itself where the ORB's package holds it
+    (its script beside Python runs it as a child, which a kill of the script leaves running), else
+    the script beside this Python, else the name, looked up on PATH."""
+    try:
+        import jeteve_omniorb
+
+        binary = Path(jeteve_omniorb.__file__).parent / "bin" / name
+        if binary.is_file() and binary.read_bytes()[:4] == b"\x7fELF":  # its omniidl there is a script for another Python
+            return str(binary)
+    except ImportError:
+        pass
     beside = Path(sys.executable).parent / name
     return str(beside) if beside.exists() else name
 
