@@ -56,6 +56,65 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b) -> tuple:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _mv(A, v) -> tuple:
+    """A v, A a 3x3 matrix as a row-major 9-tuple."""
+    return (A[0] * v[0] + A[1] * v[1] + A[2] * v[2], A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
+            A[6] * v[0] + A[7] * v[1] + A[8] * v[2])
+
+
+def _mtv(A, v) -> tuple:
+    """Aᵀ v."""
+    return (A[0] * v[0] + A[3] * v[1] + A[6] * v[2], A[1] * v[0] + A[4] * v[1] + A[7] * v[2],
+            A[2] * v[0] + A[5] * v[1] + A[8] * v[2])
+
+
+def _mm(A, B) -> tuple:
+    """A B of 9-tuples."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _mtm(A, B) -> tuple:
+    """Aᵀ B of 9-tuples."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7, a0 * b2 + a3 * b5 + a6 * b8,
+            a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7, a1 * b2 + a4 * b5 + a7 * b8,
+            a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7, a2 * b2 + a5 * b5 + a8 * b8)
+
+
+def _rot9(a, q: float) -> tuple:
+    """The rotation about the unit axis a by q (Rodrigues), a 9-tuple."""
+    c, s = math.cos(q), math.sin(q)
+    x, y, z = a
+    if x == 0.0 and y == 0.0:  # about ±z, the common case
+        s *= z
+        return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    v = 1.0 - c
+    return (c + v * x * x, v * x * y - s * z, v * x * z + s * y,
+            v * x * y + s * z, c + v * y * y, v * y * z - s * x,
+            v * x * z - s * y, v * y * z + s * x, c + v * z * z)
+
+
+def _angle_about3(a, p, q) -> float:
+    """_angle_about in plain floats: the angle t with rot(a, t) p ≈ q."""
+    ap, aq = _dot(a, p), _dot(a, q)
+    pp = (p[0] - a[0] * ap, p[1] - a[1] * ap, p[2] - a[2] * ap)
+    qp = (q[0] - a[0] * aq, q[1] - a[1] * aq, q[2] - a[2] * aq)
+    return math.atan2(_dot(a, _cross3(pp, qp)), _dot(pp, qp))
+
+
 def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -160,6 +219,18 @@ class ClosedFormIk:
         self._wrist_ab = float(self._wrist_a @ self.axes[5].a)
         self._shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)
         self._sweep = np.linspace(-math.pi, math.pi, SWEEP_SAMPLES)
+        # Plain-float copies for the srs solver.
+        self._R9 = [tuple(r.ravel().tolist()) for r in self.R]
+        self._t3 = [tuple(v.tolist()) for v in self.t]
+        self._a3 = [tuple(a.a.tolist()) for a in self.axes]
+        self._w7 = tuple((self.R[6].T @ self.t[6]).tolist())
+        self._s3f = tuple(self.shoulder.tolist())
+        self._forearm3 = tuple(self.forearm.tolist())
+        self._srs_a = tuple((self.R[1].T @ self.axes[0].a).tolist())
+        self._srs_ab = _dot(self._srs_a, self._a3[1])
+        self._k7f, self._e7f = tuple(self._k7.tolist()), tuple(self._e7.tolist())
+        self._wrist_srs_a = tuple((self.R[5].T @ self.axes[4].a).tolist())
+        self._wrist_srs_ab = _dot(self._wrist_srs_a, self._a3[5])
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -208,19 +279,46 @@ class ClosedFormIk:
         return self._solve_panda(end, held_angle, wanted)
 
     def _solve_srs(self, end: pin.SE3, q3: float, wanted):
-        R, t, ax = self.R, self.t, self.axes
-        wrist = end.translation - end.rotation @ (R[6].T @ t[6])
-        d = wrist - self.shoulder
+        """In plain floats (the math module on 3x3 matrices as 9-tuples, row-major): numpy's
+        overhead on 3-vectors was most of the time."""
+        R, t, ax = self._R9, self._t3, self._a3
+        E = tuple(end.rotation.ravel().tolist())
+        px, py, pz = end.translation.tolist()
+        w = _mv(E, self._w7)
+        sx, sy, sz = self._s3f
+        d = (px - w[0] - sx, py - w[1] - sy, pz - w[2] - sz)
+        m1 = _mtv(R[0], d)  # the wrist centre seen from J1's frame
+        r3 = _mm(R[2], _rot9(ax[2], q3))
+        a1m = _dot(ax[0], m1)
+        # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · v2 = m1 (Paden-Kahan 2)
+        a, b = self._srs_a, ax[1]
+        ab = self._srs_ab
         solutions = []
-        for q4, elbow in _keep(self._elbow(float(np.linalg.norm(d))), wanted[1]):
-            r4 = ax[3].rot(q4)
-            v2 = t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ r4 @ self.forearm)
-            for q1, q2, shoulder in _keep(_two_axis(ax[0], R[1], ax[1], v2, R[0].T @ d), wanted[0], 2):
-                r_4 = R[0] @ ax[0].rot(q1) @ R[1] @ ax[1].rot(q2) @ R[2] @ ax[2].rot(q3) @ R[3] @ r4
-                Q = (r_4 @ R[4]).T @ end.rotation
-                for q5, q6, wrist_sign in _keep(_two_axis(ax[4], R[5], ax[5], self._k7, Q @ ax[6].a), wanted[2], 2):
-                    rest = (ax[4].rot(q5) @ R[5] @ ax[5].rot(q6) @ R[6]).T @ Q
-                    q7 = _angle_about(ax[6], self._e7, rest @ self._e7)
+        for q4, elbow in _keep(self._elbow(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])), wanted[1]):
+            r4 = _rot9(ax[3], q4)
+            u = _mv(R[3], _mv(r4, self._forearm3))
+            u = (t[3][0] + u[0], t[3][1] + u[1], t[3][2] + u[2])
+            v = _mv(r3, u)
+            v2 = (t[2][0] + v[0], t[2][1] + v[1], t[2][2] + v[2])
+            ak, bk = _dot(a, v2), _dot(b, v2)
+            for q2, shoulder in _cos_sin_roots(ak - ab * bk, _dot(a, _cross3(b, v2)), a1m - ab * bk):
+                if wanted[0] is not None and shoulder != wanted[0]:
+                    continue
+                r12 = _mm(R[1], _rot9(ax[1], q2))
+                q1 = _angle_about3(ax[0], _mv(r12, v2), m1)
+                r_4 = _mm(_mm(_mm(_mm(R[0], _rot9(ax[0], q1)), r12), r3), _mm(R[3], r4))
+                Q = _mtm(_mm(r_4, R[4]), E)
+                # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · k7 = Q a7
+                m5 = _mv(Q, ax[6])
+                k, c, cb = self._k7f, self._wrist_srs_a, self._wrist_srs_ab
+                ck, bk6 = _dot(c, k), _dot(ax[5], k)
+                for q6, wrist_sign in _cos_sin_roots(ck - cb * bk6, _dot(c, _cross3(ax[5], k)), _dot(ax[4], m5) - cb * bk6):
+                    if wanted[2] is not None and wrist_sign != wanted[2]:
+                        continue
+                    r56 = _mm(R[5], _rot9(ax[5], q6))
+                    q5 = _angle_about3(ax[4], _mv(r56, k), m5)
+                    rest = _mtm(_mm(_mm(_rot9(ax[4], q5), r56), R[6]), Q)
+                    q7 = _angle_about3(ax[6], self._e7f, _mv(rest, self._e7f))
                     solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
         return solutions
 

@@ -131,6 +131,7 @@ class ArmKinematics:
             raise ModelError(f"{profile.source}: the URDF has no frame '{profile.tcp_frame}' (the tool centre point)")
         self.lower = np.radians([j.lower for j in profile.joints])
         self.upper = np.radians([j.upper for j in profile.joints])
+        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
         self.redundant = profile.redundant_joint
         self.struct_bits: tuple[StructFlagBit, ...] = profile.struct_flag_bits
         for b in self.struct_bits:
@@ -393,16 +394,20 @@ class ArmKinematics:
 
     def _closed_form_on(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None, signs_wanted):
         candidates = []
+        start_list = start[self.index].tolist()
         for q, signs in self.closed_form.solve(target, held, signs_wanted):
-            q = _into_limits(q, self.lower, self.upper)
+            q = _into_limits(q.tolist(), self._lower_list, self._upper_list)
             if q is None:
                 continue
-            flag = self._flag(signs, np.degrees(q)) if wanted is not None else 0
+            if wanted is not None:  # (joint angles are needed only for bits that are not branches)
+                flag = self._flag(signs, None if self._only_branch_bits else np.degrees(q))
+            else:
+                flag = 0
             if wanted is not None and not wanted.fits(flag):
                 continue  # (the closed form gave only the wanted branches; other bits are checked here)
             labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
-            rank = (labels_differ, float(np.abs(q - start[self.index]).max()))
-            candidates.append((rank, q))
+            rank = (labels_differ, max(abs(a - b) for a, b in zip(q, start_list)))
+            candidates.append((rank, np.array(q)))
         for _, best in sorted(candidates, key=lambda c: c[0]):
             q = np.zeros(self.model.nq)
             q[self.index] = best
@@ -538,10 +543,9 @@ class ArmKinematics:
 _EYE6 = np.eye(6)
 
 
-def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-    """The angles (radians, from the closed form in -pi..pi) moved by whole turns into the
-    joint limits; None when a joint cannot be."""
-    q = q.copy()
+def _into_limits(q: list, lower, upper) -> list | None:
+    """The angles (radians, from the closed form in -pi..pi; a list, changed in place) moved by
+    whole turns into the joint limits; None when a joint cannot be."""
     for i, (lo, hi) in enumerate(zip(lower, upper)):
         v = q[i]
         if v < lo - 1e-9:
