@@ -65,19 +65,25 @@ def _cross3(a, b) -> tuple:
 
 
 def _mv(A, v) -> tuple:
-    """A v, A a 3x3 matrix as a row-major 9-tuple."""
+    """A v, A a 3x3 matrix as a row-major 9-tuple (None: the identity, in these five)."""
+    if A is None:
+        return v
     return (A[0] * v[0] + A[1] * v[1] + A[2] * v[2], A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
             A[6] * v[0] + A[7] * v[1] + A[8] * v[2])
 
 
 def _mtv(A, v) -> tuple:
     """Aᵀ v."""
+    if A is None:
+        return v
     return (A[0] * v[0] + A[3] * v[1] + A[6] * v[2], A[1] * v[0] + A[4] * v[1] + A[7] * v[2],
             A[2] * v[0] + A[5] * v[1] + A[8] * v[2])
 
 
 def _mm(A, B) -> tuple:
     """A B of 9-tuples."""
+    if A is None or B is None:
+        return B if A is None else A
     a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
     b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
     return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
@@ -87,6 +93,8 @@ def _mm(A, B) -> tuple:
 
 def _mtm(A, B) -> tuple:
     """Aᵀ B of 9-tuples."""
+    if A is None:
+        return B
     a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
     b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
     return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7, a0 * b2 + a3 * b5 + a6 * b8,
@@ -220,7 +228,7 @@ class ClosedFormIk:
         self._shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)
         self._sweep = np.linspace(-math.pi, math.pi, SWEEP_SAMPLES)
         # Plain-float copies for the srs solver.
-        self._R9 = [tuple(r.ravel().tolist()) for r in self.R]
+        self._R9 = [None if (r == _EYE).all() else tuple(r.ravel().tolist()) for r in self.R]  # None: identity
         self._t3 = [tuple(v.tolist()) for v in self.t]
         self._a3 = [tuple(a.a.tolist()) for a in self.axes]
         self._w7 = tuple((self.R[6].T @ self.t[6]).tolist())

@@ -147,6 +147,8 @@ class ArmKinematics:
         self._columns_held = self._free_columns(True)
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
+        self._last_start: tuple | None = None
+        self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
         self.closed_form = self._closed_form()
         self._chain = chain_fk(self.model, self.flange)
@@ -307,7 +309,7 @@ class ArmKinematics:
         return result
 
     def _solve(self, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> IkResult:
-        flange_target = to_se3(base).actInv(to_se3(target.carPos)) * to_se3(tool).inverse()
+        flange_target = self._flange_target(target.carPos, base, tool)
         beyond = math.dist(flange_target.translation, self._shoulder) - self._reach  # no overflow for huge offsets
         if beyond > 1e-4:  # a quick answer for the hopeless case
             return IkResult(None, beyond * 1000.0, 0.0,
@@ -335,6 +337,14 @@ class ArmKinematics:
         if q is not None:
             return IkResult(self._joints(q), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _flange_target(self, pose: HgMatrix, base: HgMatrix, tool: HgMatrix) -> pin.SE3:
+        """The flange pose (Pinocchio's units, the arm's base frame) that puts the control point
+        at pose; the base and tool offsets' SE3s are kept for the objects last given."""
+        frames = self._frames
+        if frames is None or frames[0] is not base or frames[1] is not tool:
+            frames = self._frames = (base, tool, to_se3(base), to_se3(tool).inverse())
+        return frames[2].actInv(_make_se3(pose)) * frames[3]
 
     def _solve_with_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
         """The solution with every bit of the flag if there is one, else (labels being only
@@ -373,8 +383,16 @@ class ArmKinematics:
     def _wanted(self, flag: int, start_deg) -> _Wanted:
         """What a structFlag asks for: its branch bits required, its label bits (which name
         no branch) preferred, not required; 0: the start's branch, nearest the start first."""
-        given = flag or self.struct_flag(start_deg)
+        given = flag or self._start_flag(start_deg)
         return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
+
+    def _start_flag(self, start_deg) -> int:
+        """struct_flag of the start, remembered for the last start (a program solves many poses
+        from the same start)."""
+        key = tuple(start_deg)
+        if self._last_start is None or self._last_start[0] != key:
+            self._last_start = (key, self.struct_flag(start_deg))
+        return self._last_start[1]
 
     def _wanted_signs(self, wanted: _Wanted | None) -> list:
         """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
@@ -406,9 +424,10 @@ class ArmKinematics:
             if wanted is not None and not wanted.fits(flag):
                 continue  # (the closed form gave only the wanted branches; other bits are checked here)
             labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
-            rank = (labels_differ, max(abs(a - b) for a, b in zip(q, start_list)))
-            candidates.append((rank, np.array(q)))
-        for _, best in sorted(candidates, key=lambda c: c[0]):
+            candidates.append((labels_differ, q))
+        if len(candidates) > 1:  # (one: no ranks needed)
+            candidates = sorted(candidates, key=lambda c: (c[0], max(abs(a - b) for a, b in zip(c[1], start_list))))
+        for _, best in candidates:
             q = np.zeros(self.model.nq)
             q[self.index] = best
             pin.framesForwardKinematics(self.model, self.data, q)
