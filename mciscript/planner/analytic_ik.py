@@ -386,24 +386,27 @@ class ClosedFormIk:
     def _sweep_j7(self, end: pin.SE3, q3: float, wanted):
         """J3 held: the J7 angles where a J7-held branch puts J3 at q3. J7 is sampled over a
         turn; each crossing is refined by regula falsi, each end of a branch (where it meets
-        its sibling, the arm singular) is found by bisection and looked at too."""
-        solutions = []
-        for signs in _branches(wanted):
-            def miss(q7s):
-                """J3's distance from q3 (NaN where the branch has no solution) and how many
-                of the three steps (elbow, wrist, shoulder) have one."""
-                rows = self._panda_over_j7(end, q7s, signs)
-                steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
-                return _wrap(rows[:, 2] - q3), steps
+        its sibling, the arm singular) is found by bisection and looked at too. The search of
+        each branch is a generator (_branch_search) that asks for evaluations; _run_batched
+        makes all the pending ones of every branch and every close look in one call of the
+        closed form, and the solutions come out in branch order, as one branch after another
+        would give them."""
+        branches = _branches(wanted)
 
-            brackets = _crossings(self._sweep, *miss(self._sweep), miss)
-            if brackets:
-                lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
-                lo, hi = _regula_falsi(lo, hi, lambda x: miss(x)[0])
-                found = self._panda_over_j7(end, (lo + hi) / 2, signs)
-                for row in found[~np.isnan(found).any(axis=1)]:
-                    row[2] = q3
-                    solutions.append((row, signs))
+        def evaluate(q7s, signs):
+            rows = self._panda_over_j7(end, q7s, signs.T)
+            steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
+            return _wrap(rows[:, 2] - q3), steps, rows
+
+        def root():
+            found = yield _ALL, [_branch_search(self._sweep, q3) for _ in branches]
+            return found
+
+        tasks = root()
+        solutions = []
+        for signs, rows in zip(branches, _run_batched(tasks, branches, evaluate)):
+            for row in rows:
+                solutions.append((row, signs))
         return solutions
 
     def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
@@ -479,7 +482,70 @@ def _cross_rows(b: np.ndarray, k: np.ndarray) -> np.ndarray:
     return np.stack([b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]], axis=1)
 
 
-def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, evaluate, depth: int = 0) -> list[tuple[float, float]]:
+_EVAL, _ALL = 0, 1  # what a search generator asks for: (_EVAL, points) or (_ALL, [child generators])
+
+
+def _run_batched(root, branches, evaluate) -> list:
+    """Run root, a generator of the J7 search; each of root's children searches one branch
+    (branches[i]) and its own children inherit it. A generator yields (_EVAL, points) and is
+    sent (f, steps, rows) of those points, or (_ALL, generators) and is sent their results in
+    order. Every pending evaluation of every generator is made in one call of evaluate
+    (points, a row of branch signs per point); the closed form works row by row, so each
+    answer is the same as its own call would give."""
+    ready = [(root, None, None, None, None)]  # (generator, value to send, parent, slot, branch)
+    parents: dict[int, list] = {}  # id(parent generator) -> [results, pending, its parent, slot, branch]
+    while True:
+        asks = []
+        while ready:
+            gen, value, parent, slot, branch = ready.pop()
+            try:
+                kind, payload = gen.send(value)
+            except StopIteration as stop:
+                if parent is None:
+                    return stop.value
+                entry = parents[id(parent)]
+                entry[0][slot] = stop.value
+                entry[1] -= 1
+                if entry[1] == 0:
+                    del parents[id(parent)]
+                    ready.append((parent, entry[0], entry[2], entry[3], entry[4]))
+                continue
+            if kind == _EVAL:
+                asks.append((gen, payload, parent, slot, branch))
+            elif not payload:
+                ready.append((gen, [], parent, slot, branch))
+            else:
+                parents[id(gen)] = [[None] * len(payload), len(payload), parent, slot, branch]
+                for i, child in enumerate(payload):
+                    ready.append((child, None, gen, i, i if branch is None else branch))
+        if not asks:
+            raise RuntimeError("the J7 search stalled")  # (cannot happen: a generator waits on an evaluation or on children)
+        points = np.concatenate([a[1] for a in asks])
+        signs = np.repeat(np.array([branches[a[4]] for a in asks], dtype=float), [len(a[1]) for a in asks], axis=0)
+        f, steps, rows = evaluate(points, signs)
+        at = 0
+        for gen, payload, parent, slot, branch in asks:
+            n = len(payload)
+            ready.append((gen, (f[at:at + n], steps[at:at + n], rows[at:at + n]), parent, slot, branch))
+            at += n
+
+
+def _branch_search(sweep: np.ndarray, q3: float):
+    """The J7 search of one branch (a generator for _run_batched): the rows of its solutions."""
+    f, steps, _ = yield _EVAL, sweep
+    brackets = yield from _crossings(sweep, f, steps, 0)
+    if not brackets:
+        return []
+    lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
+    lo, hi = yield from _regula_falsi(lo, hi)
+    _, _, found = yield _EVAL, (lo + hi) / 2
+    found = found[~np.isnan(found).any(axis=1)]
+    for row in found:
+        row[2] = q3
+    return list(found)
+
+
+def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     """Intervals of x where the wrapped angle f crosses zero; steps counts the closed form's
     steps that have a solution (3: f is defined). Neighbours of opposite sign are one, unless
     the branch has a gap between them; a jump by more than pi/2 (a wrap-around, or a crossing
@@ -487,60 +553,82 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, evaluate, depth:
     finer. Where a step gains or loses its solution (a branch's end: two branches meet, the
     J7-held arm singular) the place is found by bisection and the stretch beyond it sampled
     at distances halving down to a millionth, for the angle changes as the square root of
-    the distance there, and a branch may exist only for a hundredth of a degree."""
-    found = []
-    for i in range(len(x) - 1):
-        a, b = f[i], f[i + 1]
-        if steps[i] == steps[i + 1] == 3:
+    the distance there, and a branch may exist only for a hundredth of a degree. A generator
+    for _run_batched: every close look of the level is asked for at once."""
+    xs, fs, ss = x.tolist(), f.tolist(), steps.tolist()
+    parts: list = []  # a list of brackets, or the index of a child's result
+    children = []
+    for i in range(len(xs) - 1):
+        a, b = fs[i], fs[i + 1]
+        if ss[i] == ss[i + 1] == 3:
             steep = abs(a - b) >= math.pi / 2
             if (a <= 0.0) != (b <= 0.0) and not steep:
                 if depth >= CLOSER_LOOKS:
-                    found.append((x[i], x[i + 1]))
+                    parts.append([(xs[i], xs[i + 1])])
                     continue
-                inner = np.linspace(x[i], x[i + 1], 9)
-                values, inner_steps = evaluate(inner)
-                if (inner_steps < 3).any():  # a gap in the branch: two ends inside
-                    found += _crossings(inner, values, inner_steps, evaluate, depth + 1)
-                else:
-                    found.append((x[i], x[i + 1]))
+                parts.append(len(children))
+                children.append(_bracket_or_closer(xs[i], xs[i + 1], depth))
             elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
-                inner = np.linspace(x[i], x[i + 1], 9)
-                found += _crossings(inner, *evaluate(inner), evaluate, depth + 1)
-        elif steps[i] != steps[i + 1] and depth < CLOSER_LOOKS + 2:
-            found += _across_an_end(x[i], x[i + 1], evaluate, depth)
+                parts.append(len(children))
+                children.append(_closer(xs[i], xs[i + 1], depth))
+        elif ss[i] != ss[i + 1] and depth < CLOSER_LOOKS + 2:
+            parts.append(len(children))
+            children.append(_across_an_end(xs[i], xs[i + 1], depth))
+    results = (yield _ALL, children) if children else []
+    found = []
+    for part in parts:
+        found += results[part] if isinstance(part, int) else part
     return found
 
 
-def _across_an_end(a: float, b: float, evaluate, depth: int) -> list[tuple[float, float]]:
+def _bracket_or_closer(a: float, b: float, depth: int):
+    inner = np.linspace(a, b, 9)
+    values, inner_steps, _ = yield _EVAL, inner
+    if (inner_steps < 3).any():  # a gap in the branch: two ends inside
+        return (yield from _crossings(inner, values, inner_steps, depth + 1))
+    return [(a, b)]
+
+
+def _closer(a: float, b: float, depth: int):
+    inner = np.linspace(a, b, 9)
+    values, inner_steps, _ = yield _EVAL, inner
+    return (yield from _crossings(inner, values, inner_steps, depth + 1))
+
+
+def _across_an_end(a: float, b: float, depth: int):
     """Between a and b some step gains or loses its solution: find the first place from a
     (bisection), sample the side with more steps at distances halving away from it, and go
     on from there to b (there may be more: a branch can exist for a hundredth of a degree)."""
     inside, outside = a, b
     for _ in range(EDGE_ROUNDS):
         points = np.linspace(inside, outside, 17)
-        _, point_steps = evaluate(points)
+        _, point_steps, _ = yield _EVAL, points
         last = int(np.argmax(point_steps != point_steps[0])) - 1
         inside, outside = points[last], points[last + 1]
-    _, (steps_in, steps_out) = evaluate(np.array([inside, outside]))
+    _, (steps_in, steps_out), _ = yield _EVAL, np.array([inside, outside])
     if steps_out > steps_in:
         near, far = outside, b
     else:
         near, far = inside, a
     beyond = near + (far - near) * 2.0 ** -np.arange(EDGE_SCALES, -1, -1)
     beyond = np.concatenate(([near], beyond))
-    found = _crossings(beyond, *evaluate(beyond), evaluate, depth + 1)
     rest = np.linspace(outside, b, 9)
-    return found + _crossings(rest, *evaluate(rest), evaluate, depth + 1)
+    values, point_steps, _ = yield _EVAL, np.concatenate((beyond, rest))
+    n = len(beyond)
+    found = yield _ALL, [_crossings(beyond, values[:n], point_steps[:n], depth + 1),
+                         _crossings(rest, values[n:], point_steps[n:], depth + 1)]
+    return found[0] + found[1]
 
 
-def _regula_falsi(lo: np.ndarray, hi: np.ndarray, evaluate):
-    """Narrow every bracket [lo, hi] of a sign change of evaluate at once (Illinois)."""
+def _regula_falsi(lo: np.ndarray, hi: np.ndarray):
+    """Narrow every bracket [lo, hi] of a sign change at once (Illinois)."""
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-    f_lo, f_hi = evaluate(lo), evaluate(hi)
+    values, _, _ = yield _EVAL, np.concatenate((lo, hi))
+    f_lo, f_hi = values[:len(lo)], values[len(lo):]
     for _ in range(SWEEP_REFINEMENTS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where(np.isfinite(mid) & (mid > lo) & (mid < hi), mid, (lo + hi) / 2)
-        f_mid = evaluate(mid)
+        f_mid, _, _ = yield _EVAL, mid
         f_mid = np.where(np.isnan(f_mid), 0.0, f_mid)
         left = (f_mid <= 0.0) == (f_lo <= 0.0)
         lo, f_lo, f_hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, f_hi / 2, f_hi)
