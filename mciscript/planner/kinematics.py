@@ -512,8 +512,10 @@ class ArmKinematics:
         """Levenberg-Marquardt from q0 with joint limits as an active set.
         (q, 0, 0) on success, else (None, position error m, rotation error rad)."""
         model, data, fid = self.model, self.data, self.flange
+        every = held is None or self.redundant is None  # every joint moves: no columns to pick
         cols = self._columns_held if held is not None else self._columns_all
         lower, upper = self._q_lower[cols], self._q_upper[cols]
+        at_lower, at_upper = (lower + 1e-9).tolist(), (upper - 1e-9).tolist()
         q = np.minimum(np.maximum(q0, self._q_lower), self._q_upper)
         pin.framesForwardKinematics(model, data, q)
         err = pin.log6(data.oMf[fid].actInv(target)).vector
@@ -530,21 +532,27 @@ class ArmKinematics:
             e_pos, e_rot = err[:3], err[3:]
             if float(e_pos @ e_pos) < position_tolerance and float(e_rot @ e_rot) < rotation_tolerance:
                 return q, 0.0, 0.0
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)[:, cols]
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+            J = np.asfortranarray(J) if every else J[:, cols]  # (column-major, as the columns picked are: the same sums)
             dq = J.T @ LLT(J @ J.T + damping * eye).solve(err)
-            qc = q[cols]
-            for _ in range(3):  # joints at a limit that the step pushes further out are held
-                blocked = ((qc <= lower + 1e-9) & (dq < 0)) | ((qc >= upper - 1e-9) & (dq > 0))
-                if not blocked.any():
-                    break
-                Jb = J.copy()
-                Jb[:, blocked] = 0.0
-                dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
+            qc = q if every else q[cols]
+            values = qc.tolist()
+            if any(v <= lo for v, lo in zip(values, at_lower)) or any(v >= hi for v, hi in zip(values, at_upper)):
+                for _ in range(3):  # joints at a limit that the step pushes further out are held
+                    blocked = ((qc <= lower + 1e-9) & (dq < 0)) | ((qc >= upper - 1e-9) & (dq > 0))
+                    if not blocked.any():
+                        break
+                    Jb = J.copy()
+                    Jb[:, blocked] = 0.0
+                    dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
             norm2 = float(dq @ dq)
             if norm2 > MAX_STEP * MAX_STEP:
                 dq *= MAX_STEP / math.sqrt(norm2)
-            trial = q.copy()
-            trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
+            if every:
+                trial = np.minimum(np.maximum(qc + dq, lower), upper)
+            else:
+                trial = q.copy()
+                trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
             pin.framesForwardKinematics(model, data, trial)
             trial_err = pin.log6(data.oMf[fid].actInv(target)).vector
             trial_cost = float(trial_err @ trial_err)
