@@ -356,12 +356,12 @@ class ClosedFormIk:
         shoulder_sign, elbow_sign, wrist_sign = signs
         r6 = end.rotation @ _rot_z(-q7, ax[6].z) @ R[6].T
         wrist = end.translation - r6 @ t[6]
-        s6 = (np.swapaxes(r6, 1, 2) @ (self.shoulder - wrist)[:, :, None])[:, :, 0]
+        s6 = (r6.transpose(0, 2, 1) @ (self.shoulder - wrist)[:, :, None])[:, :, 0]
         A, B, D, lengths = self._elbow_terms
         c = ((lengths - (s6 * s6).sum(axis=1)) / 2.0 - D) / math.hypot(A, B)
         q4 = math.atan2(B, A) + elbow_sign * _arccos_or_nan(c)
         r4 = R[3] @ _rot_z(q4, ax[3].z)
-        m = (np.swapaxes(r4, 1, 2) @ self.g - t[4]) @ R[4]
+        m = (r4.transpose(0, 2, 1) @ self.g - t[4]) @ R[4]
         # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · s6 = m
         a, b, ab = self._wrist_a, ax[5].a, self._wrist_ab
         bk = s6 @ b
@@ -371,7 +371,7 @@ class ClosedFormIk:
         p = ((R[5] @ _rot_z(q6, ax[5].z)) @ s6[:, :, None])[:, :, 0]
         q5 = _angles_about_z(p, m, ax[4].z)
         chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ R[5] @ _rot_z(q6, ax[5].z)
-        M = R[0].T @ r6 @ np.swapaxes(chain, 1, 2)
+        M = R[0].T @ r6 @ chain.transpose(0, 2, 1)
         # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · k3 = M a3
         A2, B2, D2 = self._shoulder_terms
         target = M @ ax[2].a
@@ -379,9 +379,12 @@ class ClosedFormIk:
         p = (R[1] @ _rot_z(q2, ax[1].z)) @ self._k3
         q1 = _angles_about_z(p, target, ax[0].z)
         upto3 = _rot_z(q1, ax[0].z) @ R[1] @ _rot_z(q2, ax[1].z) @ R[2]
-        e3 = (np.swapaxes(upto3, 1, 2) @ (M @ self._e3)[:, :, None])[:, :, 0]
-        q3 = _angles_about_z(np.broadcast_to(self._e3, e3.shape), e3, ax[2].z)
-        return np.stack([q1, q2, q3, q4, q5, q6, q7], axis=1)
+        e3 = (upto3.transpose(0, 2, 1) @ (M @ self._e3)[:, :, None])[:, :, 0]
+        e0, e1 = float(self._e3[0]), float(self._e3[1])  # (the angle from the constant e3 to each row's)
+        q3 = ax[2].z * np.arctan2(e0 * e3[:, 1] - e1 * e3[:, 0], e0 * e3[:, 0] + e1 * e3[:, 1])
+        out = np.empty((len(q7), 7))
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], out[:, 5], out[:, 6] = q1, q2, q3, q4, q5, q6, q7
+        return out
 
     def _sweep_j7(self, end: pin.SE3, q3: float, wanted):
         """J3 held: the J7 angles where a J7-held branch puts J3 at q3. J7 is sampled over a
@@ -461,7 +464,7 @@ def _wrap(x):
 
 def _arccos_or_nan(c: np.ndarray) -> np.ndarray:
     """arccos where |c| <= 1 (rounding allowed), NaN where the step has no root."""
-    return np.arccos(np.where(np.abs(c) <= 1.0 + 1e-9, np.clip(c, -1.0, 1.0), np.nan))
+    return np.arccos(np.where(np.abs(c) <= 1.0 + 1e-9, np.minimum(np.maximum(c, -1.0), 1.0), np.nan))
 
 
 def _rot_z(q: np.ndarray, z: float) -> np.ndarray:
@@ -479,7 +482,9 @@ def _angles_about_z(p: np.ndarray, q: np.ndarray, z: float) -> np.ndarray:
 
 def _cross_rows(b: np.ndarray, k: np.ndarray) -> np.ndarray:
     """b × each row of k."""
-    return np.stack([b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]], axis=1)
+    out = np.empty((len(k), 3))
+    out[:, 0], out[:, 1], out[:, 2] = b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]
+    return out
 
 
 _EVAL, _ALL = 0, 1  # what a search generator asks for: (_EVAL, points) or (_ALL, [child generators])
