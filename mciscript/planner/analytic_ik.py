@@ -41,6 +41,7 @@ SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Ma
 CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
 EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
 NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
+SCALAR_ROWS = 4  # J7 angles up to which the closed form is evaluated in plain floats, one by one
 EDGE_SCALES = 20  # beyond a branch's end, samples at 2**-20 .. 1 of the way to the next
 
 
@@ -121,6 +122,22 @@ def _angle_about3(a, p, q) -> float:
     pp = (p[0] - a[0] * ap, p[1] - a[1] * ap, p[2] - a[2] * ap)
     qp = (q[0] - a[0] * aq, q[1] - a[1] * aq, q[2] - a[2] * aq)
     return math.atan2(_dot(a, _cross3(pp, qp)), _dot(pp, qp))
+
+
+def _transpose(A) -> tuple:
+    return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])
+
+
+def _divide(a: float, b: float) -> float:
+    """a / b as numpy divides (inf or NaN for b = 0, no exception)."""
+    if b == 0.0:
+        return math.nan if a == 0.0 or a != a else math.copysign(math.inf, a)
+    return a / b
+
+
+def _acos_or_nan(c: float) -> float:
+    """_arccos_or_nan of one value."""
+    return math.acos(min(max(c, -1.0), 1.0)) if abs(c) <= 1.0 + 1e-9 else math.nan
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -239,6 +256,10 @@ class ClosedFormIk:
         self._k7f, self._e7f = tuple(self._k7.tolist()), tuple(self._e7.tolist())
         self._wrist_srs_a = tuple((self.R[5].T @ self.axes[4].a).tolist())
         self._wrist_srs_ab = _dot(self._wrist_srs_a, self._a3[5])
+        self._R6T, self._R0T = tuple(self.R[6].T.ravel().tolist()), tuple(self.R[0].T.ravel().tolist())
+        self._zs = [a.z for a in self.axes]
+        self._g3, self._k3f, self._e3f = tuple(self.g.tolist()), tuple(self._k3.tolist()), tuple(self._e3.tolist())
+        self._wrist_a3 = tuple(self._wrist_a.tolist())
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -386,6 +407,42 @@ class ClosedFormIk:
         out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], out[:, 5], out[:, 6] = q1, q2, q3, q4, q5, q6, q7
         return out
 
+    def _panda_at(self, E: tuple, p: tuple, q7: float, signs) -> list:
+        """_panda_over_j7 for one J7 angle, in plain floats (E: J7's frame's rotation as a
+        9-tuple, p its origin); the same steps, so the same angles up to rounding."""
+        R, ax, z = self._R9, self._a3, self._zs
+        shoulder_sign, elbow_sign, wrist_sign = signs
+        r6 = _mm(_mm(E, _rot9(ax[6], -q7)), self._R6T)
+        w = _mv(r6, self._t3[6])
+        sh = self._s3f
+        s6 = _mtv(r6, (sh[0] - (p[0] - w[0]), sh[1] - (p[1] - w[1]), sh[2] - (p[2] - w[2])))
+        A, B, D, lengths = self._elbow_terms
+        q4 = math.atan2(B, A) + elbow_sign * _acos_or_nan(((lengths - _dot(s6, s6)) / 2.0 - D) / math.hypot(A, B))
+        r4 = _mm(R[3], _rot9(ax[3], q4))
+        g = _mtv(r4, self._g3)
+        t4 = self._t3[4]
+        m = _mtv(R[4], (g[0] - t4[0], g[1] - t4[1], g[2] - t4[2]))
+        a, b, ab = self._wrist_a3, ax[5], self._wrist_ab
+        bk = _dot(s6, b)
+        A6 = _dot(s6, a) - ab * bk
+        B6 = _dot(_cross3(b, s6), a)
+        q6 = math.atan2(B6, A6) + wrist_sign * _acos_or_nan(_divide(_dot(m, ax[4]) - ab * bk, math.hypot(A6, B6)))
+        r56 = _mm(R[5], _rot9(ax[5], q6))
+        p5 = _mv(r56, s6)
+        q5 = z[4] * math.atan2(p5[0] * m[1] - p5[1] * m[0], p5[0] * m[0] + p5[1] * m[1])
+        chain = _mm(_mm(_mm(r4, R[4]), _rot9(ax[4], q5)), r56)
+        M = _mm(_mm(self._R0T, r6), _transpose(chain))
+        A2, B2, D2 = self._shoulder_terms
+        target = _mv(M, ax[2])
+        q2 = math.atan2(B2, A2) + shoulder_sign * _acos_or_nan((_dot(target, ax[0]) - D2) / math.hypot(A2, B2))
+        r12 = _mm(R[1], _rot9(ax[1], q2))
+        p1 = _mv(r12, self._k3f)
+        q1 = z[0] * math.atan2(p1[0] * target[1] - p1[1] * target[0], p1[0] * target[0] + p1[1] * target[1])
+        e3 = _mtv(_mm(_mm(_rot9(ax[0], q1), r12), R[2]), _mv(M, self._e3f))
+        e0, e1 = self._e3f[0], self._e3f[1]
+        q3 = z[2] * math.atan2(e0 * e3[1] - e1 * e3[0], e0 * e3[0] + e1 * e3[1])
+        return [q1, q2, q3, q4, q5, q6, q7]
+
     def _sweep_j7(self, end: pin.SE3, q3: float, wanted):
         """J3 held: the J7 angles where a J7-held branch puts J3 at q3. J7 is sampled over a
         turn; each crossing is refined by regula falsi, each end of a branch (where it meets
@@ -396,8 +453,13 @@ class ClosedFormIk:
         would give them."""
         branches = _branches(wanted)
 
+        E, p = tuple(end.rotation.ravel().tolist()), tuple(end.translation.tolist())
+
         def evaluate(q7s, signs):
-            rows = self._panda_over_j7(end, q7s, signs.T)
+            if len(q7s) <= SCALAR_ROWS:  # (numpy's overhead on a few rows is most of the time)
+                rows = np.array([self._panda_at(E, p, q7, sign) for q7, sign in zip(q7s.tolist(), signs.tolist())])
+            else:
+                rows = self._panda_over_j7(end, q7s, signs.T)
             steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
             return _wrap(rows[:, 2] - q3), steps, rows
 
