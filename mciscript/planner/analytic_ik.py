@@ -648,8 +648,18 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     return found
 
 
+_STEPS = {n: np.arange(float(n)) for n in (9, 17)}
+
+
+def _linspace(a: float, b: float, n: int) -> np.ndarray:
+    """np.linspace(a, b, n) as numpy computes it (i * step + a, the last b), without its overhead."""
+    y = _STEPS[n] * ((b - a) / (n - 1)) + a
+    y[-1] = b
+    return y
+
+
 def _bracket_or_closer(a: float, b: float, depth: int):
-    inner = np.linspace(a, b, 9)
+    inner = _linspace(a, b, 9)
     values, inner_steps, _ = yield _EVAL, inner
     if (inner_steps < 3).any():  # a gap in the branch: two ends inside
         return (yield from _crossings(inner, values, inner_steps, depth + 1))
@@ -657,7 +667,7 @@ def _bracket_or_closer(a: float, b: float, depth: int):
 
 
 def _closer(a: float, b: float, depth: int):
-    inner = np.linspace(a, b, 9)
+    inner = _linspace(a, b, 9)
     values, inner_steps, _ = yield _EVAL, inner
     return (yield from _crossings(inner, values, inner_steps, depth + 1))
 
@@ -668,7 +678,7 @@ def _across_an_end(a: float, b: float, depth: int):
     on from there to b (there may be more: a branch can exist for a hundredth of a degree)."""
     inside, outside = a, b
     for _ in range(EDGE_ROUNDS):
-        points = np.linspace(inside, outside, 17)
+        points = _linspace(inside, outside, 17)
         _, point_steps, _ = yield _EVAL, points
         last = int(np.argmax(point_steps != point_steps[0])) - 1
         inside, outside = points[last], points[last + 1]
@@ -679,7 +689,7 @@ def _across_an_end(a: float, b: float, depth: int):
         near, far = inside, a
     beyond = near + (far - near) * 2.0 ** -np.arange(EDGE_SCALES, -1, -1)
     beyond = np.concatenate(([near], beyond))
-    rest = np.linspace(outside, b, 9)
+    rest = _linspace(outside, b, 9)
     values, point_steps, _ = yield _EVAL, np.concatenate((beyond, rest))
     n = len(beyond)
     found = yield _ALL, [_crossings(beyond, values[:n], point_steps[:n], depth + 1),
