@@ -625,7 +625,7 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     xs, fs, ss = x.tolist(), f.tolist(), steps.tolist()
     parts: list = []  # a list of brackets, or the index of a child's result
     children = []
-    for i in range(len(xs) - 1):
+    for i in _worth_a_look(f, steps, depth) if len(xs) > 24 else range(len(xs) - 1):
         a, b = fs[i], fs[i + 1]
         if ss[i] == ss[i + 1] == 3:
             steep = abs(a - b) >= math.pi / 2
@@ -646,6 +646,24 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     for part in parts:
         found += results[part] if isinstance(part, int) else part
     return found
+
+
+def _worth_a_look(f: np.ndarray, steps: np.ndarray, depth: int) -> list:
+    """The intervals i of a long sample where _crossings may act, in order (all at once in
+    numpy; it decides on each as before): a crossing, a steep or near stretch, a step gaining
+    or losing its solution, or a NaN where all three steps have one."""
+    a, b = f[:-1], f[1:]
+    s_a, s_b = steps[:-1], steps[1:]
+    with np.errstate(invalid="ignore"):
+        steep = np.abs(a - b) >= math.pi / 2
+        look = ((a <= 0.0) != (b <= 0.0)) & ~steep
+        if depth < CLOSER_LOOKS:
+            look |= steep | (np.maximum(np.abs(a), np.abs(b)) < NEAR)
+        look |= np.isnan(a) | np.isnan(b)
+        look &= (s_a == 3) & (s_b == 3)
+        if depth < CLOSER_LOOKS + 2:
+            look |= s_a != s_b
+    return np.flatnonzero(look).tolist()
 
 
 _STEPS = {n: np.arange(float(n)) for n in (9, 17)}
