@@ -73,3 +73,48 @@ def test_the_batched_forward_kinematics_agrees_with_pinocchio(robot):
     batched = kin.control_point_positions(rows, HgMatrix.identity(), tool)
     for row, point in zip(rows, batched):
         assert point == pytest.approx(kin.control_point(tuple(row), HgMatrix.identity(), tool).translation, abs=1e-9)
+
+
+def test_the_panda_with_j3_held_finds_the_original_among_every_branch_at_once():
+    """The J7 search of the shipped Panda (J3 held) runs every branch at once: each solution
+    is at the pose with J3 at the held angle (near it: IK polishes a searched root by
+    Levenberg-Marquardt), and the configuration the pose came from is among them, labelled
+    with its own signs; one branch asked for gives that branch's solutions only, the same."""
+    kin = ArmKinematics(load_profile("panda"))
+    solver = kin.closed_form
+    assert solver.sweeps
+    rng = np.random.default_rng(11)
+    for _ in range(8):
+        q = kin.lower + (kin.upper - kin.lower) * rng.random(7)
+        pin.framesForwardKinematics(kin.model, kin.data, q)
+        target = kin.data.oMf[kin.flange].copy()
+        solutions = solver.solve(target, q[2])
+        for joints, signs in solutions:
+            pin.framesForwardKinematics(kin.model, kin.data, joints)
+            assert np.linalg.norm(pin.log6(kin.data.oMf[kin.flange].actInv(target)).vector) < 1e-4
+            assert joints[2] == q[2]
+        near = [s for j, s in solutions if np.abs((j - q + math.pi) % (2 * math.pi) - math.pi).max() < 1e-3]
+        assert solver.signs(q) in near
+        one = solver.solve(target, q[2], solver.signs(q))
+        same = [(j, s) for j, s in solutions if s == solver.signs(q)]
+        assert [s for _, s in one] == [s for _, s in same]
+        for (j1, _), (j2, _) in zip(one, same):  # (a round of few angles is evaluated in plain floats: rounding)
+            assert j1 == pytest.approx(j2, abs=1e-9)
+
+
+def test_the_j7_held_closed_form_in_plain_floats_agrees_with_the_array_one():
+    kin = ArmKinematics(load_profile("panda"))
+    solver = kin.closed_form
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        q = kin.lower + (kin.upper - kin.lower) * rng.random(7)
+        pin.framesForwardKinematics(kin.model, kin.data, q)
+        end = kin.data.oMf[kin.flange] * solver.flange_inverse
+        q7s = rng.uniform(-math.pi, math.pi, 12)
+        signs = rng.choice([-1.0, 1.0], (12, 3))
+        rows = solver._panda_over_j7(end, q7s, signs.T)
+        E, p = tuple(end.rotation.ravel().tolist()), tuple(end.translation.tolist())
+        for row, q7, sign in zip(rows, q7s.tolist(), signs.tolist()):
+            one = np.array(solver._panda_at(E, p, q7, sign))
+            assert (np.isnan(one) == np.isnan(row)).all()
+            assert one[~np.isnan(one)] == pytest.approx(row[~np.isnan(row)], abs=1e-9)
