@@ -41,6 +41,7 @@ SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Ma
 CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
 EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
 NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
+SCALAR_ROWS = 4  # J7 angles up to which the closed form is evaluated in plain floats, one by one
 EDGE_SCALES = 20  # beyond a branch's end, samples at 2**-20 .. 1 of the way to the next
 
 
@@ -54,6 +55,89 @@ _EYE = np.eye(3)
 def _cross(a, b) -> np.ndarray:
     """a × b of 3-vectors (np.cross costs 30 times more on one pair)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b) -> tuple:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _mv(A, v) -> tuple:
+    """A v, A a 3x3 matrix as a row-major 9-tuple (None: the identity, in these five)."""
+    if A is None:
+        return v
+    return (A[0] * v[0] + A[1] * v[1] + A[2] * v[2], A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
+            A[6] * v[0] + A[7] * v[1] + A[8] * v[2])
+
+
+def _mtv(A, v) -> tuple:
+    """Aᵀ v."""
+    if A is None:
+        return v
+    return (A[0] * v[0] + A[3] * v[1] + A[6] * v[2], A[1] * v[0] + A[4] * v[1] + A[7] * v[2],
+            A[2] * v[0] + A[5] * v[1] + A[8] * v[2])
+
+
+def _mm(A, B) -> tuple:
+    """A B of 9-tuples."""
+    if A is None or B is None:
+        return B if A is None else A
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _mtm(A, B) -> tuple:
+    """Aᵀ B of 9-tuples."""
+    if A is None:
+        return B
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7, a0 * b2 + a3 * b5 + a6 * b8,
+            a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7, a1 * b2 + a4 * b5 + a7 * b8,
+            a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7, a2 * b2 + a5 * b5 + a8 * b8)
+
+
+def _rot9(a, q: float) -> tuple:
+    """The rotation about the unit axis a by q (Rodrigues), a 9-tuple."""
+    c, s = math.cos(q), math.sin(q)
+    x, y, z = a
+    if x == 0.0 and y == 0.0:  # about ±z, the common case
+        s *= z
+        return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    v = 1.0 - c
+    return (c + v * x * x, v * x * y - s * z, v * x * z + s * y,
+            v * x * y + s * z, c + v * y * y, v * y * z - s * x,
+            v * x * z - s * y, v * y * z + s * x, c + v * z * z)
+
+
+def _angle_about3(a, p, q) -> float:
+    """_angle_about in plain floats: the angle t with rot(a, t) p ≈ q."""
+    ap, aq = _dot(a, p), _dot(a, q)
+    pp = (p[0] - a[0] * ap, p[1] - a[1] * ap, p[2] - a[2] * ap)
+    qp = (q[0] - a[0] * aq, q[1] - a[1] * aq, q[2] - a[2] * aq)
+    return math.atan2(_dot(a, _cross3(pp, qp)), _dot(pp, qp))
+
+
+def _transpose(A) -> tuple:
+    return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])
+
+
+def _divide(a: float, b: float) -> float:
+    """a / b as numpy divides (inf or NaN for b = 0, no exception)."""
+    if b == 0.0:
+        return math.nan if a == 0.0 or a != a else math.copysign(math.inf, a)
+    return a / b
+
+
+def _acos_or_nan(c: float) -> float:
+    """_arccos_or_nan of one value."""
+    return math.acos(min(max(c, -1.0), 1.0)) if abs(c) <= 1.0 + 1e-9 else math.nan
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -160,6 +244,22 @@ class ClosedFormIk:
         self._wrist_ab = float(self._wrist_a @ self.axes[5].a)
         self._shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)
         self._sweep = np.linspace(-math.pi, math.pi, SWEEP_SAMPLES)
+        # Plain-float copies for the srs solver.
+        self._R9 = [None if (r == _EYE).all() else tuple(r.ravel().tolist()) for r in self.R]  # None: identity
+        self._t3 = [tuple(v.tolist()) for v in self.t]
+        self._a3 = [tuple(a.a.tolist()) for a in self.axes]
+        self._w7 = tuple((self.R[6].T @ self.t[6]).tolist())
+        self._s3f = tuple(self.shoulder.tolist())
+        self._forearm3 = tuple(self.forearm.tolist())
+        self._srs_a = tuple((self.R[1].T @ self.axes[0].a).tolist())
+        self._srs_ab = _dot(self._srs_a, self._a3[1])
+        self._k7f, self._e7f = tuple(self._k7.tolist()), tuple(self._e7.tolist())
+        self._wrist_srs_a = tuple((self.R[5].T @ self.axes[4].a).tolist())
+        self._wrist_srs_ab = _dot(self._wrist_srs_a, self._a3[5])
+        self._R6T, self._R0T = tuple(self.R[6].T.ravel().tolist()), tuple(self.R[0].T.ravel().tolist())
+        self._zs = [a.z for a in self.axes]
+        self._g3, self._k3f, self._e3f = tuple(self.g.tolist()), tuple(self._k3.tolist()), tuple(self._e3.tolist())
+        self._wrist_a3 = tuple(self._wrist_a.tolist())
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -208,19 +308,46 @@ class ClosedFormIk:
         return self._solve_panda(end, held_angle, wanted)
 
     def _solve_srs(self, end: pin.SE3, q3: float, wanted):
-        R, t, ax = self.R, self.t, self.axes
-        wrist = end.translation - end.rotation @ (R[6].T @ t[6])
-        d = wrist - self.shoulder
+        """In plain floats (the math module on 3x3 matrices as 9-tuples, row-major): numpy's
+        overhead on 3-vectors was most of the time."""
+        R, t, ax = self._R9, self._t3, self._a3
+        E = tuple(end.rotation.ravel().tolist())
+        px, py, pz = end.translation.tolist()
+        w = _mv(E, self._w7)
+        sx, sy, sz = self._s3f
+        d = (px - w[0] - sx, py - w[1] - sy, pz - w[2] - sz)
+        m1 = _mtv(R[0], d)  # the wrist centre seen from J1's frame
+        r3 = _mm(R[2], _rot9(ax[2], q3))
+        a1m = _dot(ax[0], m1)
+        # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · v2 = m1 (Paden-Kahan 2)
+        a, b = self._srs_a, ax[1]
+        ab = self._srs_ab
         solutions = []
-        for q4, elbow in _keep(self._elbow(float(np.linalg.norm(d))), wanted[1]):
-            r4 = ax[3].rot(q4)
-            v2 = t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ r4 @ self.forearm)
-            for q1, q2, shoulder in _keep(_two_axis(ax[0], R[1], ax[1], v2, R[0].T @ d), wanted[0], 2):
-                r_4 = R[0] @ ax[0].rot(q1) @ R[1] @ ax[1].rot(q2) @ R[2] @ ax[2].rot(q3) @ R[3] @ r4
-                Q = (r_4 @ R[4]).T @ end.rotation
-                for q5, q6, wrist_sign in _keep(_two_axis(ax[4], R[5], ax[5], self._k7, Q @ ax[6].a), wanted[2], 2):
-                    rest = (ax[4].rot(q5) @ R[5] @ ax[5].rot(q6) @ R[6]).T @ Q
-                    q7 = _angle_about(ax[6], self._e7, rest @ self._e7)
+        for q4, elbow in _keep(self._elbow(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])), wanted[1]):
+            r4 = _rot9(ax[3], q4)
+            u = _mv(R[3], _mv(r4, self._forearm3))
+            u = (t[3][0] + u[0], t[3][1] + u[1], t[3][2] + u[2])
+            v = _mv(r3, u)
+            v2 = (t[2][0] + v[0], t[2][1] + v[1], t[2][2] + v[2])
+            ak, bk = _dot(a, v2), _dot(b, v2)
+            for q2, shoulder in _cos_sin_roots(ak - ab * bk, _dot(a, _cross3(b, v2)), a1m - ab * bk):
+                if wanted[0] is not None and shoulder != wanted[0]:
+                    continue
+                r12 = _mm(R[1], _rot9(ax[1], q2))
+                q1 = _angle_about3(ax[0], _mv(r12, v2), m1)
+                r_4 = _mm(_mm(_mm(_mm(R[0], _rot9(ax[0], q1)), r12), r3), _mm(R[3], r4))
+                Q = _mtm(_mm(r_4, R[4]), E)
+                # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · k7 = Q a7
+                m5 = _mv(Q, ax[6])
+                k, c, cb = self._k7f, self._wrist_srs_a, self._wrist_srs_ab
+                ck, bk6 = _dot(c, k), _dot(ax[5], k)
+                for q6, wrist_sign in _cos_sin_roots(ck - cb * bk6, _dot(c, _cross3(ax[5], k)), _dot(ax[4], m5) - cb * bk6):
+                    if wanted[2] is not None and wrist_sign != wanted[2]:
+                        continue
+                    r56 = _mm(R[5], _rot9(ax[5], q6))
+                    q5 = _angle_about3(ax[4], _mv(r56, k), m5)
+                    rest = _mtm(_mm(_mm(_rot9(ax[4], q5), r56), R[6]), Q)
+                    q7 = _angle_about3(ax[6], self._e7f, _mv(rest, self._e7f))
                     solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
         return solutions
 
@@ -250,12 +377,12 @@ class ClosedFormIk:
         shoulder_sign, elbow_sign, wrist_sign = signs
         r6 = end.rotation @ _rot_z(-q7, ax[6].z) @ R[6].T
         wrist = end.translation - r6 @ t[6]
-        s6 = (np.swapaxes(r6, 1, 2) @ (self.shoulder - wrist)[:, :, None])[:, :, 0]
+        s6 = (r6.transpose(0, 2, 1) @ (self.shoulder - wrist)[:, :, None])[:, :, 0]
         A, B, D, lengths = self._elbow_terms
         c = ((lengths - (s6 * s6).sum(axis=1)) / 2.0 - D) / math.hypot(A, B)
         q4 = math.atan2(B, A) + elbow_sign * _arccos_or_nan(c)
         r4 = R[3] @ _rot_z(q4, ax[3].z)
-        m = (np.swapaxes(r4, 1, 2) @ self.g - t[4]) @ R[4]
+        m = (r4.transpose(0, 2, 1) @ self.g - t[4]) @ R[4]
         # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · s6 = m
         a, b, ab = self._wrist_a, ax[5].a, self._wrist_ab
         bk = s6 @ b
@@ -265,7 +392,7 @@ class ClosedFormIk:
         p = ((R[5] @ _rot_z(q6, ax[5].z)) @ s6[:, :, None])[:, :, 0]
         q5 = _angles_about_z(p, m, ax[4].z)
         chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ R[5] @ _rot_z(q6, ax[5].z)
-        M = R[0].T @ r6 @ np.swapaxes(chain, 1, 2)
+        M = R[0].T @ r6 @ chain.transpose(0, 2, 1)
         # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · k3 = M a3
         A2, B2, D2 = self._shoulder_terms
         target = M @ ax[2].a
@@ -273,31 +400,78 @@ class ClosedFormIk:
         p = (R[1] @ _rot_z(q2, ax[1].z)) @ self._k3
         q1 = _angles_about_z(p, target, ax[0].z)
         upto3 = _rot_z(q1, ax[0].z) @ R[1] @ _rot_z(q2, ax[1].z) @ R[2]
-        e3 = (np.swapaxes(upto3, 1, 2) @ (M @ self._e3)[:, :, None])[:, :, 0]
-        q3 = _angles_about_z(np.broadcast_to(self._e3, e3.shape), e3, ax[2].z)
-        return np.stack([q1, q2, q3, q4, q5, q6, q7], axis=1)
+        e3 = (upto3.transpose(0, 2, 1) @ (M @ self._e3)[:, :, None])[:, :, 0]
+        e0, e1 = float(self._e3[0]), float(self._e3[1])  # (the angle from the constant e3 to each row's)
+        q3 = ax[2].z * np.arctan2(e0 * e3[:, 1] - e1 * e3[:, 0], e0 * e3[:, 0] + e1 * e3[:, 1])
+        out = np.empty((len(q7), 7))
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], out[:, 5], out[:, 6] = q1, q2, q3, q4, q5, q6, q7
+        return out
+
+    def _panda_at(self, E: tuple, p: tuple, q7: float, signs) -> list:
+        """_panda_over_j7 for one J7 angle, in plain floats (E: J7's frame's rotation as a
+        9-tuple, p its origin); the same steps, so the same angles up to rounding."""
+        R, ax, z = self._R9, self._a3, self._zs
+        shoulder_sign, elbow_sign, wrist_sign = signs
+        r6 = _mm(_mm(E, _rot9(ax[6], -q7)), self._R6T)
+        w = _mv(r6, self._t3[6])
+        sh = self._s3f
+        s6 = _mtv(r6, (sh[0] - (p[0] - w[0]), sh[1] - (p[1] - w[1]), sh[2] - (p[2] - w[2])))
+        A, B, D, lengths = self._elbow_terms
+        q4 = math.atan2(B, A) + elbow_sign * _acos_or_nan(((lengths - _dot(s6, s6)) / 2.0 - D) / math.hypot(A, B))
+        r4 = _mm(R[3], _rot9(ax[3], q4))
+        g = _mtv(r4, self._g3)
+        t4 = self._t3[4]
+        m = _mtv(R[4], (g[0] - t4[0], g[1] - t4[1], g[2] - t4[2]))
+        a, b, ab = self._wrist_a3, ax[5], self._wrist_ab
+        bk = _dot(s6, b)
+        A6 = _dot(s6, a) - ab * bk
+        B6 = _dot(_cross3(b, s6), a)
+        q6 = math.atan2(B6, A6) + wrist_sign * _acos_or_nan(_divide(_dot(m, ax[4]) - ab * bk, math.hypot(A6, B6)))
+        r56 = _mm(R[5], _rot9(ax[5], q6))
+        p5 = _mv(r56, s6)
+        q5 = z[4] * math.atan2(p5[0] * m[1] - p5[1] * m[0], p5[0] * m[0] + p5[1] * m[1])
+        chain = _mm(_mm(_mm(r4, R[4]), _rot9(ax[4], q5)), r56)
+        M = _mm(_mm(self._R0T, r6), _transpose(chain))
+        A2, B2, D2 = self._shoulder_terms
+        target = _mv(M, ax[2])
+        q2 = math.atan2(B2, A2) + shoulder_sign * _acos_or_nan((_dot(target, ax[0]) - D2) / math.hypot(A2, B2))
+        r12 = _mm(R[1], _rot9(ax[1], q2))
+        p1 = _mv(r12, self._k3f)
+        q1 = z[0] * math.atan2(p1[0] * target[1] - p1[1] * target[0], p1[0] * target[0] + p1[1] * target[1])
+        e3 = _mtv(_mm(_mm(_rot9(ax[0], q1), r12), R[2]), _mv(M, self._e3f))
+        e0, e1 = self._e3f[0], self._e3f[1]
+        q3 = z[2] * math.atan2(e0 * e3[1] - e1 * e3[0], e0 * e3[0] + e1 * e3[1])
+        return [q1, q2, q3, q4, q5, q6, q7]
 
     def _sweep_j7(self, end: pin.SE3, q3: float, wanted):
         """J3 held: the J7 angles where a J7-held branch puts J3 at q3. J7 is sampled over a
         turn; each crossing is refined by regula falsi, each end of a branch (where it meets
-        its sibling, the arm singular) is found by bisection and looked at too."""
-        solutions = []
-        for signs in _branches(wanted):
-            def miss(q7s):
-                """J3's distance from q3 (NaN where the branch has no solution) and how many
-                of the three steps (elbow, wrist, shoulder) have one."""
-                rows = self._panda_over_j7(end, q7s, signs)
-                steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
-                return _wrap(rows[:, 2] - q3), steps
+        its sibling, the arm singular) is found by bisection and looked at too. The search of
+        each branch is a generator (_branch_search) that asks for evaluations; _run_batched
+        makes all the pending ones of every branch and every close look in one call of the
+        closed form, and the solutions come out in branch order, as one branch after another
+        would give them."""
+        branches = _branches(wanted)
 
-            brackets = _crossings(self._sweep, *miss(self._sweep), miss)
-            if brackets:
-                lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
-                lo, hi = _regula_falsi(lo, hi, lambda x: miss(x)[0])
-                found = self._panda_over_j7(end, (lo + hi) / 2, signs)
-                for row in found[~np.isnan(found).any(axis=1)]:
-                    row[2] = q3
-                    solutions.append((row, signs))
+        E, p = tuple(end.rotation.ravel().tolist()), tuple(end.translation.tolist())
+
+        def evaluate(q7s, signs):
+            if len(q7s) <= SCALAR_ROWS:  # (numpy's overhead on a few rows is most of the time)
+                rows = np.array([self._panda_at(E, p, q7, sign) for q7, sign in zip(q7s.tolist(), signs.tolist())])
+            else:
+                rows = self._panda_over_j7(end, q7s, signs.T)
+            steps = (~np.isnan(rows[:, 3])).astype(int) + ~np.isnan(rows[:, 5]) + ~np.isnan(rows[:, 1])
+            return _wrap(rows[:, 2] - q3), steps, rows
+
+        def root():
+            found = yield _ALL, [_branch_search(self._sweep, q3) for _ in branches]
+            return found
+
+        tasks = root()
+        solutions = []
+        for signs, rows in zip(branches, _run_batched(tasks, branches, evaluate)):
+            for row in rows:
+                solutions.append((row, signs))
         return solutions
 
     def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
@@ -352,7 +526,7 @@ def _wrap(x):
 
 def _arccos_or_nan(c: np.ndarray) -> np.ndarray:
     """arccos where |c| <= 1 (rounding allowed), NaN where the step has no root."""
-    return np.arccos(np.where(np.abs(c) <= 1.0 + 1e-9, np.clip(c, -1.0, 1.0), np.nan))
+    return np.arccos(np.where(np.abs(c) <= 1.0 + 1e-9, np.minimum(np.maximum(c, -1.0), 1.0), np.nan))
 
 
 def _rot_z(q: np.ndarray, z: float) -> np.ndarray:
@@ -370,10 +544,75 @@ def _angles_about_z(p: np.ndarray, q: np.ndarray, z: float) -> np.ndarray:
 
 def _cross_rows(b: np.ndarray, k: np.ndarray) -> np.ndarray:
     """b × each row of k."""
-    return np.stack([b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]], axis=1)
+    out = np.empty((len(k), 3))
+    out[:, 0], out[:, 1], out[:, 2] = b[1] * k[:, 2] - b[2] * k[:, 1], b[2] * k[:, 0] - b[0] * k[:, 2], b[0] * k[:, 1] - b[1] * k[:, 0]
+    return out
 
 
-def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, evaluate, depth: int = 0) -> list[tuple[float, float]]:
+_EVAL, _ALL = 0, 1  # what a search generator asks for: (_EVAL, points) or (_ALL, [child generators])
+
+
+def _run_batched(root, branches, evaluate) -> list:
+    """Run root, a generator of the J7 search; each of root's children searches one branch
+    (branches[i]) and its own children inherit it. A generator yields (_EVAL, points) and is
+    sent (f, steps, rows) of those points, or (_ALL, generators) and is sent their results in
+    order. Every pending evaluation of every generator is made in one call of evaluate
+    (points, a row of branch signs per point); the closed form works row by row, so each
+    answer is the same as its own call would give."""
+    ready = [(root, None, None, None, None)]  # (generator, value to send, parent, slot, branch)
+    parents: dict[int, list] = {}  # id(parent generator) -> [results, pending, its parent, slot, branch]
+    while True:
+        asks = []
+        while ready:
+            gen, value, parent, slot, branch = ready.pop()
+            try:
+                kind, payload = gen.send(value)
+            except StopIteration as stop:
+                if parent is None:
+                    return stop.value
+                entry = parents[id(parent)]
+                entry[0][slot] = stop.value
+                entry[1] -= 1
+                if entry[1] == 0:
+                    del parents[id(parent)]
+                    ready.append((parent, entry[0], entry[2], entry[3], entry[4]))
+                continue
+            if kind == _EVAL:
+                asks.append((gen, payload, parent, slot, branch))
+            elif not payload:
+                ready.append((gen, [], parent, slot, branch))
+            else:
+                parents[id(gen)] = [[None] * len(payload), len(payload), parent, slot, branch]
+                for i, child in enumerate(payload):
+                    ready.append((child, None, gen, i, i if branch is None else branch))
+        if not asks:
+            raise RuntimeError("the J7 search stalled")  # (cannot happen: a generator waits on an evaluation or on children)
+        points = np.concatenate([a[1] for a in asks])
+        signs = np.repeat(np.array([branches[a[4]] for a in asks], dtype=float), [len(a[1]) for a in asks], axis=0)
+        f, steps, rows = evaluate(points, signs)
+        at = 0
+        for gen, payload, parent, slot, branch in asks:
+            n = len(payload)
+            ready.append((gen, (f[at:at + n], steps[at:at + n], rows[at:at + n]), parent, slot, branch))
+            at += n
+
+
+def _branch_search(sweep: np.ndarray, q3: float):
+    """The J7 search of one branch (a generator for _run_batched): the rows of its solutions."""
+    f, steps, _ = yield _EVAL, sweep
+    brackets = yield from _crossings(sweep, f, steps, 0)
+    if not brackets:
+        return []
+    lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
+    lo, hi = yield from _regula_falsi(lo, hi)
+    _, _, found = yield _EVAL, (lo + hi) / 2
+    found = found[~np.isnan(found).any(axis=1)]
+    for row in found:
+        row[2] = q3
+    return list(found)
+
+
+def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     """Intervals of x where the wrapped angle f crosses zero; steps counts the closed form's
     steps that have a solution (3: f is defined). Neighbours of opposite sign are one, unless
     the branch has a gap between them; a jump by more than pi/2 (a wrap-around, or a crossing
@@ -381,60 +620,110 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, evaluate, depth:
     finer. Where a step gains or loses its solution (a branch's end: two branches meet, the
     J7-held arm singular) the place is found by bisection and the stretch beyond it sampled
     at distances halving down to a millionth, for the angle changes as the square root of
-    the distance there, and a branch may exist only for a hundredth of a degree."""
-    found = []
-    for i in range(len(x) - 1):
-        a, b = f[i], f[i + 1]
-        if steps[i] == steps[i + 1] == 3:
+    the distance there, and a branch may exist only for a hundredth of a degree. A generator
+    for _run_batched: every close look of the level is asked for at once."""
+    xs, fs, ss = x.tolist(), f.tolist(), steps.tolist()
+    parts: list = []  # a list of brackets, or the index of a child's result
+    children = []
+    for i in _worth_a_look(f, steps, depth) if len(xs) > 24 else range(len(xs) - 1):
+        a, b = fs[i], fs[i + 1]
+        if ss[i] == ss[i + 1] == 3:
             steep = abs(a - b) >= math.pi / 2
             if (a <= 0.0) != (b <= 0.0) and not steep:
                 if depth >= CLOSER_LOOKS:
-                    found.append((x[i], x[i + 1]))
+                    parts.append([(xs[i], xs[i + 1])])
                     continue
-                inner = np.linspace(x[i], x[i + 1], 9)
-                values, inner_steps = evaluate(inner)
-                if (inner_steps < 3).any():  # a gap in the branch: two ends inside
-                    found += _crossings(inner, values, inner_steps, evaluate, depth + 1)
-                else:
-                    found.append((x[i], x[i + 1]))
+                parts.append(len(children))
+                children.append(_bracket_or_closer(xs[i], xs[i + 1], depth))
             elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
-                inner = np.linspace(x[i], x[i + 1], 9)
-                found += _crossings(inner, *evaluate(inner), evaluate, depth + 1)
-        elif steps[i] != steps[i + 1] and depth < CLOSER_LOOKS + 2:
-            found += _across_an_end(x[i], x[i + 1], evaluate, depth)
+                parts.append(len(children))
+                children.append(_closer(xs[i], xs[i + 1], depth))
+        elif ss[i] != ss[i + 1] and depth < CLOSER_LOOKS + 2:
+            parts.append(len(children))
+            children.append(_across_an_end(xs[i], xs[i + 1], depth))
+    results = (yield _ALL, children) if children else []
+    found = []
+    for part in parts:
+        found += results[part] if isinstance(part, int) else part
     return found
 
 
-def _across_an_end(a: float, b: float, evaluate, depth: int) -> list[tuple[float, float]]:
+def _worth_a_look(f: np.ndarray, steps: np.ndarray, depth: int) -> list:
+    """The intervals i of a long sample where _crossings may act, in order (all at once in
+    numpy; it decides on each as before): a crossing, a steep or near stretch, a step gaining
+    or losing its solution, or a NaN where all three steps have one."""
+    a, b = f[:-1], f[1:]
+    s_a, s_b = steps[:-1], steps[1:]
+    with np.errstate(invalid="ignore"):
+        steep = np.abs(a - b) >= math.pi / 2
+        look = ((a <= 0.0) != (b <= 0.0)) & ~steep
+        if depth < CLOSER_LOOKS:
+            look |= steep | (np.maximum(np.abs(a), np.abs(b)) < NEAR)
+        look |= np.isnan(a) | np.isnan(b)
+        look &= (s_a == 3) & (s_b == 3)
+        if depth < CLOSER_LOOKS + 2:
+            look |= s_a != s_b
+    return np.flatnonzero(look).tolist()
+
+
+_STEPS = {n: np.arange(float(n)) for n in (9, 17)}
+
+
+def _linspace(a: float, b: float, n: int) -> np.ndarray:
+    """np.linspace(a, b, n) as numpy computes it (i * step + a, the last b), without its overhead."""
+    y = _STEPS[n] * ((b - a) / (n - 1)) + a
+    y[-1] = b
+    return y
+
+
+def _bracket_or_closer(a: float, b: float, depth: int):
+    inner = _linspace(a, b, 9)
+    values, inner_steps, _ = yield _EVAL, inner
+    if (inner_steps < 3).any():  # a gap in the branch: two ends inside
+        return (yield from _crossings(inner, values, inner_steps, depth + 1))
+    return [(a, b)]
+
+
+def _closer(a: float, b: float, depth: int):
+    inner = _linspace(a, b, 9)
+    values, inner_steps, _ = yield _EVAL, inner
+    return (yield from _crossings(inner, values, inner_steps, depth + 1))
+
+
+def _across_an_end(a: float, b: float, depth: int):
     """Between a and b some step gains or loses its solution: find the first place from a
     (bisection), sample the side with more steps at distances halving away from it, and go
     on from there to b (there may be more: a branch can exist for a hundredth of a degree)."""
     inside, outside = a, b
     for _ in range(EDGE_ROUNDS):
-        points = np.linspace(inside, outside, 17)
-        _, point_steps = evaluate(points)
+        points = _linspace(inside, outside, 17)
+        _, point_steps, _ = yield _EVAL, points
         last = int(np.argmax(point_steps != point_steps[0])) - 1
         inside, outside = points[last], points[last + 1]
-    _, (steps_in, steps_out) = evaluate(np.array([inside, outside]))
+    _, (steps_in, steps_out), _ = yield _EVAL, np.array([inside, outside])
     if steps_out > steps_in:
         near, far = outside, b
     else:
         near, far = inside, a
     beyond = near + (far - near) * 2.0 ** -np.arange(EDGE_SCALES, -1, -1)
     beyond = np.concatenate(([near], beyond))
-    found = _crossings(beyond, *evaluate(beyond), evaluate, depth + 1)
-    rest = np.linspace(outside, b, 9)
-    return found + _crossings(rest, *evaluate(rest), evaluate, depth + 1)
+    rest = _linspace(outside, b, 9)
+    values, point_steps, _ = yield _EVAL, np.concatenate((beyond, rest))
+    n = len(beyond)
+    found = yield _ALL, [_crossings(beyond, values[:n], point_steps[:n], depth + 1),
+                         _crossings(rest, values[n:], point_steps[n:], depth + 1)]
+    return found[0] + found[1]
 
 
-def _regula_falsi(lo: np.ndarray, hi: np.ndarray, evaluate):
-    """Narrow every bracket [lo, hi] of a sign change of evaluate at once (Illinois)."""
+def _regula_falsi(lo: np.ndarray, hi: np.ndarray):
+    """Narrow every bracket [lo, hi] of a sign change at once (Illinois)."""
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-    f_lo, f_hi = evaluate(lo), evaluate(hi)
+    values, _, _ = yield _EVAL, np.concatenate((lo, hi))
+    f_lo, f_hi = values[:len(lo)], values[len(lo):]
     for _ in range(SWEEP_REFINEMENTS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where(np.isfinite(mid) & (mid > lo) & (mid < hi), mid, (lo + hi) / 2)
-        f_mid = evaluate(mid)
+        f_mid, _, _ = yield _EVAL, mid
         f_mid = np.where(np.isnan(f_mid), 0.0, f_mid)
         left = (f_mid <= 0.0) == (f_lo <= 0.0)
         lo, f_lo, f_hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, f_hi / 2, f_hi)

@@ -131,6 +131,7 @@ class ArmKinematics:
             raise ModelError(f"{profile.source}: the URDF has no frame '{profile.tcp_frame}' (the tool centre point)")
         self.lower = np.radians([j.lower for j in profile.joints])
         self.upper = np.radians([j.upper for j in profile.joints])
+        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
         self.redundant = profile.redundant_joint
         self.struct_bits: tuple[StructFlagBit, ...] = profile.struct_flag_bits
         for b in self.struct_bits:
@@ -146,6 +147,8 @@ class ArmKinematics:
         self._columns_held = self._free_columns(True)
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
+        self._last_start: tuple | None = None
+        self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
         self.closed_form = self._closed_form()
         self._chain = chain_fk(self.model, self.flange)
@@ -306,7 +309,7 @@ class ArmKinematics:
         return result
 
     def _solve(self, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> IkResult:
-        flange_target = to_se3(base).actInv(to_se3(target.carPos)) * to_se3(tool).inverse()
+        flange_target = self._flange_target(target.carPos, base, tool)
         beyond = math.dist(flange_target.translation, self._shoulder) - self._reach  # no overflow for huge offsets
         if beyond > 1e-4:  # a quick answer for the hopeless case
             return IkResult(None, beyond * 1000.0, 0.0,
@@ -334,6 +337,14 @@ class ArmKinematics:
         if q is not None:
             return IkResult(self._joints(q), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _flange_target(self, pose: HgMatrix, base: HgMatrix, tool: HgMatrix) -> pin.SE3:
+        """The flange pose (Pinocchio's units, the arm's base frame) that puts the control point
+        at pose; the base and tool offsets' SE3s are kept for the objects last given."""
+        frames = self._frames
+        if frames is None or frames[0] is not base or frames[1] is not tool:
+            frames = self._frames = (base, tool, to_se3(base), to_se3(tool).inverse())
+        return frames[2].actInv(_make_se3(pose)) * frames[3]
 
     def _solve_with_closed_form(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None):
         """The solution with every bit of the flag if there is one, else (labels being only
@@ -372,8 +383,16 @@ class ArmKinematics:
     def _wanted(self, flag: int, start_deg) -> _Wanted:
         """What a structFlag asks for: its branch bits required, its label bits (which name
         no branch) preferred, not required; 0: the start's branch, nearest the start first."""
-        given = flag or self.struct_flag(start_deg)
+        given = flag or self._start_flag(start_deg)
         return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
+
+    def _start_flag(self, start_deg) -> int:
+        """struct_flag of the start, remembered for the last start (a program solves many poses
+        from the same start)."""
+        key = tuple(start_deg)
+        if self._last_start is None or self._last_start[0] != key:
+            self._last_start = (key, self.struct_flag(start_deg))
+        return self._last_start[1]
 
     def _wanted_signs(self, wanted: _Wanted | None) -> list:
         """The closed form's (shoulder, elbow, wrist) signs that the flag asks for; None: any."""
@@ -393,17 +412,22 @@ class ArmKinematics:
 
     def _closed_form_on(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None, signs_wanted):
         candidates = []
+        start_list = start[self.index].tolist()
         for q, signs in self.closed_form.solve(target, held, signs_wanted):
-            q = _into_limits(q, self.lower, self.upper)
+            q = _into_limits(q.tolist(), self._lower_list, self._upper_list)
             if q is None:
                 continue
-            flag = self._flag(signs, np.degrees(q)) if wanted is not None else 0
+            if wanted is not None:  # (joint angles are needed only for bits that are not branches)
+                flag = self._flag(signs, None if self._only_branch_bits else np.degrees(q))
+            else:
+                flag = 0
             if wanted is not None and not wanted.fits(flag):
                 continue  # (the closed form gave only the wanted branches; other bits are checked here)
             labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
-            rank = (labels_differ, float(np.abs(q - start[self.index]).max()))
-            candidates.append((rank, q))
-        for _, best in sorted(candidates, key=lambda c: c[0]):
+            candidates.append((labels_differ, q))
+        if len(candidates) > 1:  # (one: no ranks needed)
+            candidates = sorted(candidates, key=lambda c: (c[0], max(abs(a - b) for a, b in zip(c[1], start_list))))
+        for _, best in candidates:
             q = np.zeros(self.model.nq)
             q[self.index] = best
             pin.framesForwardKinematics(self.model, self.data, q)
@@ -488,8 +512,10 @@ class ArmKinematics:
         """Levenberg-Marquardt from q0 with joint limits as an active set.
         (q, 0, 0) on success, else (None, position error m, rotation error rad)."""
         model, data, fid = self.model, self.data, self.flange
+        every = held is None or self.redundant is None  # every joint moves: no columns to pick
         cols = self._columns_held if held is not None else self._columns_all
         lower, upper = self._q_lower[cols], self._q_upper[cols]
+        at_lower, at_upper = (lower + 1e-9).tolist(), (upper - 1e-9).tolist()
         q = np.minimum(np.maximum(q0, self._q_lower), self._q_upper)
         pin.framesForwardKinematics(model, data, q)
         err = pin.log6(data.oMf[fid].actInv(target)).vector
@@ -506,21 +532,27 @@ class ArmKinematics:
             e_pos, e_rot = err[:3], err[3:]
             if float(e_pos @ e_pos) < position_tolerance and float(e_rot @ e_rot) < rotation_tolerance:
                 return q, 0.0, 0.0
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)[:, cols]
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+            J = np.asfortranarray(J) if every else J[:, cols]  # (column-major, as the columns picked are: the same sums)
             dq = J.T @ LLT(J @ J.T + damping * eye).solve(err)
-            qc = q[cols]
-            for _ in range(3):  # joints at a limit that the step pushes further out are held
-                blocked = ((qc <= lower + 1e-9) & (dq < 0)) | ((qc >= upper - 1e-9) & (dq > 0))
-                if not blocked.any():
-                    break
-                Jb = J.copy()
-                Jb[:, blocked] = 0.0
-                dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
+            qc = q if every else q[cols]
+            values = qc.tolist()
+            if any(v <= lo for v, lo in zip(values, at_lower)) or any(v >= hi for v, hi in zip(values, at_upper)):
+                for _ in range(3):  # joints at a limit that the step pushes further out are held
+                    blocked = ((qc <= lower + 1e-9) & (dq < 0)) | ((qc >= upper - 1e-9) & (dq > 0))
+                    if not blocked.any():
+                        break
+                    Jb = J.copy()
+                    Jb[:, blocked] = 0.0
+                    dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
             norm2 = float(dq @ dq)
             if norm2 > MAX_STEP * MAX_STEP:
                 dq *= MAX_STEP / math.sqrt(norm2)
-            trial = q.copy()
-            trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
+            if every:
+                trial = np.minimum(np.maximum(qc + dq, lower), upper)
+            else:
+                trial = q.copy()
+                trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
             pin.framesForwardKinematics(model, data, trial)
             trial_err = pin.log6(data.oMf[fid].actInv(target)).vector
             trial_cost = float(trial_err @ trial_err)
@@ -538,10 +570,9 @@ class ArmKinematics:
 _EYE6 = np.eye(6)
 
 
-def _into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-    """The angles (radians, from the closed form in -pi..pi) moved by whole turns into the
-    joint limits; None when a joint cannot be."""
-    q = q.copy()
+def _into_limits(q: list, lower, upper) -> list | None:
+    """The angles (radians, from the closed form in -pi..pi; a list, changed in place) moved by
+    whole turns into the joint limits; None when a joint cannot be."""
     for i, (lo, hi) in enumerate(zip(lower, upper)):
         v = q[i]
         if v < lo - 1e-9:
