@@ -25,13 +25,13 @@ from mciscript.errors import (
     EXIT_OK,
     EXIT_RUNTIME,
     EXIT_STATIC,
+    EXIT_TERMINATED,
     EXIT_USAGE,
     ErrorList,
     MciError,
 )
 
 EXIT_INTERNAL = 70  # a bug in mciscript itself (never a user's mistake)
-EXIT_TERMINATED = 143  # SIGTERM: 128 + 15
 
 BACKENDS = ("kinematic", "sim", "serial")
 SCAN_BAUDRATES = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)

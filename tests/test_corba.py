@@ -12,7 +12,6 @@ import filecmp
 import json
 import math
 import os
-import shutil
 import signal
 import socket
 import subprocess

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from mciscript.errors import EXIT_BACKEND, EXIT_INTERRUPTED, EXIT_USAGE
+from mciscript.errors import EXIT_BACKEND, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE
 
-EXIT_TERMINATED = 143
 HEARTBEAT = 0.5  # s between the checks that the control loop still runs
 DEFAULT_NAME = "mciscript"
 
@@ -193,8 +192,6 @@ def _exception_name(e: BaseException) -> str:
 
 def serve(options, controller, clock, stdout: TextIO, stderr: TextIO) -> int:
     """Serve until SIGINT or SIGTERM; the exit code."""
-    from mciscript.backends import BackendError
-
     stop = threading.Event()
     received: list[int] = []
 

@@ -14,7 +14,7 @@ import sys
 stubs, revision, ior_dir, log_path = sys.argv[1:5]
 sys.path.insert(0, stubs)
 
-from omniORB import CORBA, PortableServer  # noqa: E402,F401
+from omniORB import CORBA  # noqa: E402
 
 if revision == "nedo":
     import _GlobalIDL as interfaces  # noqa: E402
