@@ -173,7 +173,7 @@ class RemoteArm:
             rid = ReturnId(VALUE_ERR, f"{command.name}: the ORB refused an argument ({_name_of(e)})")
             return (rid, *outs_none) if command.outputs else rid
         except CORBA.SystemException as e:
-            if type(e).__name__ in _GONE:
+            if isinstance(e, tuple(getattr(CORBA, name) for name in _GONE)):
                 raise BackendError(f"the MCI server at {self.target} went away ({_name_of(e)} in {command.name})") from None
             rid = ReturnId(NG, f"the server raised {_name_of(e)} in {command.name}")
             return (rid, *outs_none) if command.outputs else rid
