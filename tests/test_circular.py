@@ -169,9 +169,9 @@ def test_the_planned_arc_follows_the_circle_and_the_orientation_law(planner, set
     assert plan.kind == "circular"
     samples = plan.path.samples
     assert samples[0] == PANDA.start
-    for i, joints in enumerate(samples):
+    positions = plan.path.positions or [i / (len(samples) - 1) for i in range(len(samples))]
+    for s, joints in zip(positions, samples):
         m = planner.kinematics.control_point(joints, settings.base_offset, settings.control_point_offset)
-        s = i / (len(samples) - 1)
         assert np.linalg.norm(np.array(m.translation) - np.array(arc.center)) == pytest.approx(arc.radius, abs=0.01)
         assert m.translation == pytest.approx(arc.position_at(s), abs=0.01)
         assert angle_between(m.rotation, arc.at(s).rotation) == pytest.approx(0.0, abs=0.01)

@@ -60,6 +60,11 @@ class ArcPath:
         p = c + r * (math.cos(phi) * np.array(self.u) + math.sin(phi) * np.array(self.v))
         return (float(p[0]), float(p[1]), float(p[2]))
 
+    def chord_error(self, ds: float) -> float:
+        """mm: how far the arc, at constant speed, strays from the chord between two of its
+        points ds apart, run at constant speed too (its acceleration r·φ² over 8)."""
+        return self.radius * (self.sweep * ds) ** 2 / 8.0
+
     def at(self, s: float) -> HgMatrix:
         rotation = StraightLine(self.start, self.end).at(s).rotation
         return HgMatrix.from_parts(rotation, self.position_at(s))
@@ -135,5 +140,4 @@ def plan_circular(planner: Planner, start: tuple[float, ...], via: CarPosWithElb
     start_pose = planner.kinematics.control_point(start, settings.base_offset, settings.control_point_offset)
     _check_ends(planner, start, start_pose, via, target, settings)
     arc = arc_through(start_pose, via.carPos.translation, target.carPos)
-    plan = planner._linear(start, target, settings, arc)
-    return planner._collision_checked(plan, settings, lambda s: _along(arc.length, arc.angle, s))
+    return planner.linear_collision_checked(start, target, settings, arc, lambda s: _along(arc.length, arc.angle, s))

@@ -257,6 +257,8 @@ def _knots(path) -> list[tuple[float, tuple[float, ...]]]:
     samples = getattr(path, "samples", None)
     if samples is None:  # a JointPath: one straight line
         return [(0.0, path.start), (1.0, path.end)]
+    if path.positions is not None:  # (a linear move sampled where its bounds need it)
+        return list(zip(path.positions, samples))
     last = len(samples) - 1
     return [(i / last, q) for i, q in enumerate(samples)]
 

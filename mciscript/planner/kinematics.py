@@ -49,6 +49,8 @@ STALL_WINDOW = 6  # iterations
 STALL_RATIO = 0.25  # the squared error must shrink at least this much per window
 INITIAL_DAMPING = 1e-3  # Levenberg-Marquardt damping, divided by DAMPING_DOWN after each good step
 DAMPING_DOWN = 3.0
+NEWTON_ITERATIONS = 3  # track_flange_newton: steps from a predicted solution before giving up
+NEWTON_DAMPING = 1e-12  # only keeps the solve defined on an exactly singular Jacobian
 
 
 def urdf_path(profile: RobotProfile) -> str:
@@ -200,6 +202,17 @@ class ArmKinematics:
         turns = np.radians(np.abs(np.subtract(end_deg, start_deg)))
         offset = math.hypot(*to_se3(tool).translation)
         return float(turns @ (self._arm_lengths + offset)) * 1000.0
+
+    @property
+    def axis_distance_bounds(self) -> np.ndarray | None:
+        """Per joint (m): a bound on the flange origin's distance from the joint's axis in every
+        configuration, the chain's length from the joint to the flange. None unless the arm is one
+        chain of revolute joints whose profile order is the chain's and Pinocchio's (then the
+        Jacobian's columns are the profile's joints, base to flange)."""
+        if self._arm_lengths is None or self.index.tolist() != list(range(self.model.nv)):
+            return None
+        ids = [self.model.getJointId(j.urdf_name) for j in self.profile.joints]
+        return self._arm_lengths if ids == sorted(ids) else None
 
     # ---- conversions between the profile's joint order (degrees) and Pinocchio's q ----------
 
@@ -456,6 +469,32 @@ class ArmKinematics:
             q[self.index[self.redundant]] = held
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
+
+    def track_flange_newton(self, flange_target: pin.SE3, guess_deg, elbow: float | None):
+        """A cheaper track_flange for a path's long steps: Newton's method from guess (a prediction
+        of the solution, not a solved configuration), no damping and no active set. (joints in
+        degrees, the flange's Jacobian at them, LOCAL, every joint's column), or None when it does not
+        converge within NEWTON_ITERATIONS or leaves the joint limits: the caller takes a shorter
+        step, or track_flange."""
+        model, data, fid = self.model, self.data, self.flange
+        q = self._q(guess_deg)
+        cols = self._columns_all
+        if self.redundant is not None:
+            q[self.index[self.redundant]] = math.radians(elbow) if elbow is not None else q[self.index[self.redundant]]
+            cols = self._columns_held
+        position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
+        for _ in range(NEWTON_ITERATIONS + 1):
+            pin.computeJointJacobians(model, data, q)  # (and the joints' placements)
+            pin.updateFramePlacement(model, data, fid)
+            full = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+            J = full[:, cols]
+            err = pin.log6(data.oMf[fid].actInv(flange_target)).vector
+            if float(err[:3] @ err[:3]) < position_tolerance and float(err[3:] @ err[3:]) < rotation_tolerance:
+                if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
+                    return None
+                return self._joints(q), full
+            q[cols] += J.T @ LLT(J @ J.T + NEWTON_DAMPING * _EYE6).solve(err)
+        return None
 
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted

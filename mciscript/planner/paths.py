@@ -1,12 +1,14 @@
 """Paths: where the joints are at each value of the path parameter s in [0, 1].
 
 A JointPath is a straight line in joint space (PTP moves). A SampledPath holds
-the joint solutions of IK at evenly spaced points of a Cartesian straight line
-(linear moves) and interpolates between them.
+the joint solutions of IK at points of a Cartesian straight line or arc (linear
+and circular moves), evenly spaced or at the path parameters it is given, and
+interpolates the joints linearly between them.
 """
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 
@@ -23,7 +25,8 @@ class JointPath:
 
 @dataclass(frozen=True)
 class SampledPath:
-    samples: tuple[tuple[float, ...], ...]  # joints at s = i / (len - 1)
+    samples: tuple[tuple[float, ...], ...]  # joints at s = i / (len - 1), or at positions[i]
+    positions: tuple[float, ...] | None = None  # s of each sample, from 0 to 1; None: evenly spaced
 
     @property
     def start(self) -> tuple[float, ...]:
@@ -39,8 +42,16 @@ class SampledPath:
             return self.samples[-1]
         if s <= 0.0:
             return self.samples[0]
+        if self.positions is not None:
+            i = bisect_right(self.positions, s) - 1
+            a, b = self.positions[i], self.positions[i + 1]
+            return _between(self.samples[i], self.samples[i + 1], (s - a) / (b - a))
         x = s * last
         i = int(x)
         f = x - i
         a, b = self.samples[i], self.samples[i + 1]
         return tuple(p + (q - p) * f for p, q in zip(a, b))
+
+
+def _between(a: tuple[float, ...], b: tuple[float, ...], f: float) -> tuple[float, ...]:
+    return tuple(p + (q - p) * f for p, q in zip(a, b))

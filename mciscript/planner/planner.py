@@ -16,8 +16,9 @@ import pinocchio as pin
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
+from mciscript.planner.chord import ChordBounds, manipulability_floor
 from mciscript.planner.collision import CollisionModel
-from mciscript.planner.kinematics import ArmKinematics, to_se3
+from mciscript.planner.kinematics import POSITION_TOLERANCE, ROTATION_TOLERANCE, ArmKinematics, to_se3
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.planner.timing import PathLimits, TimingLaw
 from mciscript.profile import RobotProfile
@@ -32,6 +33,16 @@ MAX_LINEAR_SAMPLES = 5000
 # Between two neighbouring samples of a linear path no joint may turn more than this:
 # a larger jump is a change of configuration (a branch flip), not a straight line.
 MAX_JOINT_JUMP = 5.0  # degrees
+# A linear path's samples are as far apart as the bounds of planner/chord.py prove the arm within
+# these of the path between them (with the joints interpolated linearly, as they are run), and
+# never closer than the grid above, on whose points they lie (docs/controller.md).
+LINE_TOLERANCE_MM = 0.1
+LINE_TOLERANCE_DEGREES = 0.05
+INITIAL_STRIDE_MM = 8.0  # the first long step tried; later ones are sized by the bounds
+# Near a limit the grid's own checks decide (with their messages): a long step is not taken
+# when a joint would come within the step's widest turn of its soft limit, or would need more
+# than this share of its maximum speed.
+SPEED_SHARE = 0.75
 # Below these a linear path's control point counts as still (only the elbow moves).
 STILL_MM = 1e-3
 STILL_DEGREES = 1e-3
@@ -199,16 +210,30 @@ class Planner:
         if planned is not None:
             return planned
         try:
-            plan = self._collision_checked(self._linear(start, target, settings), settings)
+            plan = self.linear_collision_checked(start, target, settings)
         except PlanError as e:
             _remember(self._refused, key, str(e))
             raise
         _remember(self._planned, key, plan, 16)
         return plan
 
-    def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings, cartesian=None) -> Plan:
+    def linear_collision_checked(self, start, target: CarPosWithElbow, settings, cartesian=None, where_at=None) -> Plan:
+        """_linear's plan through the collision pre-flight. The pre-flight checks the path as it
+        runs, which with long steps is up to LINE_TOLERANCE_MM off the grid's; a refusal names
+        the grid's first collision, as it always did, when the grid's path has one too."""
+        plan = self._linear(start, target, settings, cartesian)
+        try:
+            return self._collision_checked(plan, settings, where_at)
+        except PlanError:
+            if plan.path.positions is None:
+                raise
+            self._collision_checked(self._linear(start, target, settings, cartesian, grid=True), settings, where_at)
+            raise
+
+    def _linear(self, start: tuple[float, ...], target: CarPosWithElbow, settings, cartesian=None, grid=False) -> Plan:
         """cartesian: the control point's path from the start to target, a StraightLine when None (a
-        circular move gives its arc: mciscript/planner/circular.py)."""
+        circular move gives its arc: mciscript/planner/circular.py); grid: a sample at every grid
+        point (no long steps)."""
         kin = self.kinematics
         base, tool = settings.base_offset, settings.control_point_offset
         start_pose = kin.control_point(start, base, tool)
@@ -227,55 +252,27 @@ class Planner:
         redundant = kin.redundant
         elbow0 = start[redundant] if redundant is not None else 0.0
         elbow1 = elbow0 if (redundant is None or target.elbow is FREE) else float(target.elbow)
-        self._solve(target, start, settings)  # an unreachable target is said so, not found on the way
-        steps = (length / self.profile.planner.linear_step, angle / LINEAR_STEP_DEGREES, abs(elbow1 - elbow0) / LINEAR_STEP_DEGREES)
-        n = max(1, math.ceil(max(steps)))
-        if n > MAX_LINEAR_SAMPLES:
-            raise PlanError(f"the {cartesian.kind} path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
-        samples = [tuple(start)]
-        previous = tuple(start)
-        box = BoxWatch(self, settings.soft_limit_cartesian, p0)
-        # The line's poses as _interpolate gives them, built once per sample straight into the
-        # flange pose tracked (the same numbers as through HgMatrix and to_se3).
-        ra = np.array(start_pose.rotation)
-        turn = pin.log3(ra.T @ np.array(target.carPos.rotation))
-        base_se3, tool_inverse = to_se3(base), to_se3(tool).inverse()
-        joint_limits, min_manipulability = settings.soft_limit_joint, self.profile.planner.min_manipulability
-        for i in range(1, n + 1):
-            s = i / n
-            xyz = cartesian.position_at(s)
-            rotation = np.array([[float(v) for v in row] for row in ra @ pin.exp3(s * turn)])
-            flange = base_se3.actInv(pin.SE3(rotation, np.array(xyz) / 1000.0)) * tool_inverse
-            joints = kin.track_flange(flange, previous, None if redundant is None else elbow0 + (elbow1 - elbow0) * s)
-            if joints is None:
-                raise PlanError(f"the {cartesian.noun} leaves the arm's reach {_along(length, angle, s)}")
-            for q, limit in zip(joints, joint_limits):
-                if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
-                    self._check_joint_limits(joints, joint_limits, _along(length, angle, s))
-            box.check(xyz, s, length, angle)
-            if kin.manipulability(joints) < min_manipulability:
-                raise PlanError(f"the {cartesian.noun} passes through a singularity {_along(length, angle, s)}")
-            jump = max(abs(a - b) for a, b in zip(joints, previous))
-            if jump > MAX_JOINT_JUMP:
-                raise PlanError(f"the arm would have to change its configuration {_along(length, angle, s)} "
-                                f"(a joint jumps {format_number(jump)} degrees)")
-            samples.append(joints)
-            previous = joints
-        path = SampledPath(tuple(samples))
-        limits = self._linear_limits(length, angle, samples, settings, f"{cartesian.kind} move")
-        if limits is None:  # nothing moves: the arm is there already
-            return Plan(path, None, cartesian.kind)
-        self._check_joint_speeds(samples, limits.velocity, settings, length, angle)
+        try:
+            steps = (length / self.profile.planner.linear_step, angle / LINEAR_STEP_DEGREES, abs(elbow1 - elbow0) / LINEAR_STEP_DEGREES)
+            n = max(1, math.ceil(max(steps)))
+            if n > MAX_LINEAR_SAMPLES:
+                raise PlanError(f"the {cartesian.kind} path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
+            walk = _LineWalk(self, start, start_pose, target.carPos, cartesian, settings, n, (elbow0, elbow1), grid)
+            samples, grid = walk.run()
+            path = SampledPath(tuple(samples), None if len(grid) == n + 1 else tuple(k / n for k in grid))
+            limits = self._linear_limits(length, angle, samples, settings, f"{cartesian.kind} move")
+            if limits is None:  # nothing moves: the arm is there already
+                return Plan(path, None, cartesian.kind)
+            self._check_joint_speeds(samples, grid, n, limits.velocity, settings, length, angle)
+        except PlanError:
+            # An unreachable target is said so, not found on the way. (A path that gets there has
+            # reached it: the target's own IK, slower than the whole path, runs only on a refusal.)
+            self._solve(target, start, settings)
+            raise
         return Plan(path, limits, cartesian.kind)
 
     def _linear_limits(self, length: float, angle: float, samples, settings, what: str = "linear move") -> PathLimits | None:
-        ratio = settings.speed_ratio_cartesian / 100.0
-        speed = settings.max_speed_cartesian
-        velocity = math.inf
-        if length > STILL_MM:
-            velocity = speed.translation * ratio / length
-        if angle > STILL_DEGREES:
-            velocity = min(velocity, speed.rotation * ratio / angle)
+        velocity = _path_speed(length, angle, settings)
         if not math.isfinite(velocity):
             # The control point stays put and only the elbow moves: pace the joints as a PTP move would.
             n = len(samples) - 1
@@ -287,15 +284,16 @@ class Planner:
             return timed(velocity, settings.accel_time_joint, what) if math.isfinite(velocity) else None
         return timed(velocity, settings.accel_time_cartesian, what)
 
-    def _check_joint_speeds(self, samples, path_velocity: float, settings, length: float, angle: float) -> None:
-        """ṡ · dq/ds must stay within every joint's speed limit all along the path."""
-        n = len(samples) - 1
+    def _check_joint_speeds(self, samples, grid, n: int, path_velocity: float, settings, length: float, angle: float) -> None:
+        """ṡ · dq/ds must stay within every joint's speed limit all along the path; the samples
+        are at s = grid[i] / n, the joints linear in s between them."""
         limits = settings.max_speed_joint
         for i in range(1, len(samples)):
+            steps = grid[i] - grid[i - 1]
             for j, (a, b) in enumerate(zip(samples[i - 1], samples[i])):
-                needed = abs(b - a) * n * path_velocity
+                needed = abs(b - a) * n / steps * path_velocity
                 if needed > limits[j] * (1 + 1e-9):
-                    where = _along(length, angle, i / n)
+                    where = _along(length, angle, grid[i] / n)
                     raise PlanError(
                         f"J{j + 1} would need {format_number(needed)} degree/s {where}, above its maximum speed "
                         f"{format_number(limits[j])} (lower the Cartesian speed)"
@@ -366,6 +364,184 @@ class BoxWatch:
             self.planner._check_point_in_box(point, self.box, where if isinstance(where, str) else _along(length, angle, where))
 
 
+def _path_speed(length: float, angle: float, settings) -> float:
+    """The peak ṡ (1/s) of a linear path of that length (mm) and turn (degrees) at the Cartesian
+    speeds in force; inf when the control point stays put (only the elbow moves)."""
+    ratio = settings.speed_ratio_cartesian / 100.0
+    speed = settings.max_speed_cartesian
+    velocity = math.inf
+    if length > STILL_MM:
+        velocity = speed.translation * ratio / length
+    if angle > STILL_DEGREES:
+        velocity = min(velocity, speed.rotation * ratio / angle)
+    return velocity
+
+
+class _LineWalk:
+    """The IK samples of a linear (or circular) path, on the grid of n steps (s = k / n) that
+    linear_step and LINEAR_STEP_DEGREES make. Where the bounds of planner/chord.py prove the
+    joints' linear interpolation within LINE_TOLERANCE_MM and LINE_TOLERANCE_DEGREES of the
+    path, and away from the limits, the walk takes long steps, several grid steps at once;
+    anywhere else it takes the grid's steps, each with the checks and refusals a linear move
+    always had (the first refusal along the grid is the one given)."""
+
+    def __init__(self, planner: Planner, start, start_pose: HgMatrix, end: HgMatrix, cartesian, settings, n: int, elbows,
+                 grid: bool = False):
+        self.planner, self.kin, self.cartesian, self.n = planner, planner.kinematics, cartesian, n
+        self.start = tuple(start)
+        self.length, self.angle = cartesian.length, cartesian.angle
+        self.elbows = elbows
+        self.ra = np.array(start_pose.rotation)
+        self.turn = pin.log3(self.ra.T @ np.array(end.rotation))
+        self.base = to_se3(settings.base_offset)
+        tool = to_se3(settings.control_point_offset)
+        self.tool_inverse = tool.inverse()
+        self.joint_limits = settings.soft_limit_joint
+        self.min_manipulability = planner.profile.planner.min_manipulability
+        self.box_failure = self._first_box_failure(start_pose.translation, settings.soft_limit_cartesian)
+        self.box = settings.soft_limit_cartesian
+        self.speed = _path_speed(self.length, self.angle, settings)
+        self.max_speeds = settings.max_speed_joint
+        distances = self.kin.axis_distance_bounds
+        self.bounds = None
+        if distances is not None and math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
+            self.columns = self.kin._columns_held if self.kin.redundant is not None else self.kin._columns_all
+            tool_length = float(np.linalg.norm(tool.translation))
+            self.bounds = ChordBounds(distances, tool_length, self.columns)
+            # IK's own tolerance at the samples, on the control point (its rotation moves the tool's tip)
+            self.sample_position = POSITION_TOLERANCE + ROTATION_TOLERANCE * tool_length
+            self.turn_radians = math.radians(self.angle)
+
+    def run(self) -> tuple[list, list]:
+        """The samples and their grid indices, from the start (k = 0) to the end (k = n)."""
+        samples, grid = [self.start], [0]
+        k, previous, facts = 0, self.start, None
+        stride = max(1, round(INITIAL_STRIDE_MM * self.n / self.length)) if self.length > STILL_MM else 1
+        slope = None  # degrees per grid step, from the last two samples
+        while k < self.n:
+            m = min(self.n, k + stride)
+            if self.box_failure is not None:
+                m = min(m, max(k + 1, self.box_failure - 1))
+            found = None
+            if self.bounds is not None and m > k + 1:
+                if facts is None:
+                    facts = self._facts_at(k, previous)
+                if facts is not None:
+                    found = self._long_step(k, m, previous, slope, facts)
+            if found is None and m > k + 1:
+                stride = (m - k) // 2
+                continue
+            if found is None:
+                joints, facts = self._grid_step(m, previous), None
+            else:
+                joints, facts, room = found
+                stride = max(1, min(2 * (m - k), int((m - k) * room)))
+            slope = tuple((b - a) / (m - k) for a, b in zip(previous, joints))
+            samples.append(joints)
+            grid.append(m)
+            k, previous = m, joints
+        return samples, grid
+
+    def _first_box_failure(self, p0, box) -> int | None:
+        """The grid index where the Cartesian soft limits refuse the path (BoxWatch), None if
+        nowhere. A straight line whose ends are both inside the box is inside all along."""
+        inside = lambda p: all(limit.lower <= v <= limit.upper for v, limit in zip(p, box))  # noqa: E731
+        if isinstance(self.cartesian, StraightLine) and inside(p0) and inside(self.cartesian.end.translation):
+            return None
+        watch = BoxWatch(self.planner, box, p0)
+        for k in range(1, self.n + 1):
+            point = self.cartesian.position_at(k / self.n)
+            if watch._inside(point):
+                watch.inside = True
+            elif watch.inside:
+                return k
+        return None
+
+    def _pose_at(self, k: int):
+        """The path's point at grid index k (mm), the flange pose that puts the control point
+        there (Pinocchio's units) and the redundant joint's angle (None: not redundant)."""
+        s = k / self.n
+        xyz = self.cartesian.position_at(s)
+        # The line's poses as _interpolate gives them, built straight into the flange pose tracked
+        # (the same numbers as through HgMatrix and to_se3).
+        rotation = self.ra @ pin.exp3(s * self.turn)
+        flange = self.base.actInv(pin.SE3(rotation, np.array(xyz) / 1000.0)) * self.tool_inverse
+        elbow0, elbow1 = self.elbows
+        return xyz, flange, None if self.kin.redundant is None else elbow0 + (elbow1 - elbow0) * s
+
+    def _where(self, k: int) -> str:
+        return _along(self.length, self.angle, k / self.n)
+
+    def _grid_step(self, k: int, previous):
+        """The sample at grid index k, tracked from the one before it, with every check of a
+        linear path's sample; a PlanError naming where when one fails."""
+        xyz, flange, elbow = self._pose_at(k)
+        kin, cartesian = self.kin, self.cartesian
+        joints = kin.track_flange(flange, previous, elbow)
+        if joints is None:
+            raise PlanError(f"the {cartesian.noun} leaves the arm's reach {self._where(k)}")
+        for q, limit in zip(joints, self.joint_limits):
+            if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
+                self.planner._check_joint_limits(joints, self.joint_limits, self._where(k))
+        if k == self.box_failure:
+            self.planner._check_point_in_box(xyz, self.box, self._where(k))
+        if kin.manipulability(joints) < self.min_manipulability:
+            raise PlanError(f"the {cartesian.noun} passes through a singularity {self._where(k)}")
+        jump = max(abs(a - b) for a, b in zip(joints, previous))
+        if jump > MAX_JOINT_JUMP:
+            raise PlanError(f"the arm would have to change its configuration {self._where(k)} "
+                            f"(a joint jumps {format_number(jump)} degrees)")
+        return joints
+
+    def _jacobian_facts(self, jacobian: np.ndarray):
+        """What the bounds need of a sample's flange Jacobian: the singular values of the columns
+        IK moves, and the flange origin's distance from each joint's axis (its columns' linear parts)."""
+        values = np.linalg.svd(jacobian[:, self.columns], compute_uv=False).tolist()
+        linear = jacobian[:3]
+        return values, np.sqrt(np.einsum("ij,ij->j", linear, linear)).tolist()
+
+    def _facts_at(self, k: int, joints):
+        _, flange, elbow = self._pose_at(k)
+        found = self.kin.track_flange_newton(flange, joints, elbow)  # (already there: its Jacobian)
+        return self._jacobian_facts(found[1]) if found is not None else None
+
+    def _long_step(self, k: int, m: int, previous, slope, facts):
+        """The sample at grid index m, solved from k's, when the bounds prove the joints'
+        interpolation between them on the path and clear of every limit: (joints, the facts of
+        their Jacobian, how much longer a step the bounds would have allowed); None when not (the
+        walk takes a shorter step)."""
+        _, flange, elbow = self._pose_at(m)
+        steps = m - k
+        guess = previous if slope is None else tuple(a + d * steps for a, d in zip(previous, slope))
+        found = self.kin.track_flange_newton(flange, guess, elbow)
+        if found is None:
+            return None
+        joints, jacobian = found
+        turns = [b - a for a, b in zip(previous, joints)]
+        widest = max(abs(t) for t in turns)
+        if widest > MAX_JOINT_JUMP:
+            return None
+        pace = self.n / steps * self.speed
+        for q, t, limit, vmax in zip(joints, turns, self.joint_limits, self.max_speeds):
+            if not limit.lower + widest <= q <= limit.upper - widest:
+                return None  # near a soft limit: the grid decides
+            if abs(t) * pace > SPEED_SHARE * vmax:
+                return None  # near a speed limit: the grid decides, with its message
+        dq = [math.radians(t) for t in turns]
+        new_facts = self._jacobian_facts(jacobian)
+        bounds = self.bounds
+        position = (bounds.position(dq, facts[1], new_facts[1]) + self.sample_position) * 1000.0 \
+            + self.cartesian.chord_error(steps / self.n)
+        orientation = math.degrees(bounds.orientation(dq, self.turn_radians * steps / self.n) + ROTATION_TOLERANCE)
+        if position > LINE_TOLERANCE_MM or orientation > LINE_TOLERANCE_DEGREES:
+            return None
+        drift = bounds.jacobian_drift(dq)
+        if min(manipulability_floor(facts[0], drift), manipulability_floor(new_facts[0], drift)) < self.min_manipulability:
+            return None
+        room = 0.95 * math.sqrt(min(LINE_TOLERANCE_MM / position, LINE_TOLERANCE_DEGREES / orientation))
+        return joints, new_facts, room
+
+
 def _remember(memo: dict, key, value, size: int = 64) -> None:
     """Keep value under key, the oldest entry dropped beyond size."""
     if len(memo) >= size:
@@ -410,6 +586,12 @@ class StraightLine:
 
     def position_at(self, s: float) -> tuple[float, float, float]:
         return tuple(p + (q - p) * s for p, q in zip(self.start.translation, self.end.translation))
+
+    @staticmethod
+    def chord_error(ds: float) -> float:
+        """mm: how far the path strays from the chord between two of its points ds apart (a
+        straight line: nowhere)."""
+        return 0.0
 
     def at(self, s: float) -> HgMatrix:
         return _interpolate(self.start, self.end, s)

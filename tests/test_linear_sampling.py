@@ -1,0 +1,146 @@
+"""A linear move's samples (planner._LineWalk, planner/chord.py): far apart where the bounds
+prove the executed path near the line, and the same verdicts as the grid of every linear_step mm.
+
+The executed path is what the kinematic backend runs: the joints interpolated linearly between
+the samples (paths.SampledPath). Each property compares it with the commanded line, or with the
+plan of the same move on the grid alone (the planner as it was before the long steps)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
+from mciscript.planner import planner as planner_module
+from mciscript.planner.chord import ChordBounds, manipulability_floor
+from mciscript.planner.kinematics import ArmKinematics
+from mciscript.planner.planner import PlanError, Planner, StraightLine
+from mciscript.profile import load_profile
+from mciscript.controller.settings import Settings
+
+PROFILES = {name: load_profile(name) for name in ("panda", "crane_x7", "xarm6")}
+PLANNERS = {name: Planner(p) for name, p in PROFILES.items()}
+GRID_PLANNERS = {name: Planner(p) for name, p in PROFILES.items()}
+for _grid in GRID_PLANNERS.values():
+    _grid.kinematics._arm_lengths = None  # no bounds: every sample on the grid, as before the long steps
+# The executed path is checked at this many points between two samples.
+POINTS_PER_STEP = 8
+
+
+def _settings(profile):
+    return Settings.from_profile(profile)
+
+
+def _move(name, start_offsets, delta_xyz, delta_rpy):
+    """A linear move's start (the profile's start turned by offsets) and target (the start's pose
+    moved by delta in the robot frame)."""
+    profile = PROFILES[name]
+    start = tuple(q + d for q, d in zip(profile.start, start_offsets))
+    settings = _settings(profile)
+    kin = PLANNERS[name].kinematics
+    pose = kin.control_point(start, settings.base_offset, settings.control_point_offset)
+    x, y, z = (p + d for p, d in zip(pose.translation, delta_xyz))
+    rotation = np.array(HgMatrix.from_xyz_rpy(0, 0, 0, *delta_rpy).rotation) @ np.array(pose.rotation)
+    target = HgMatrix.from_parts(tuple(tuple(float(v) for v in row) for row in rotation), (x, y, z))
+    return start, CarPosWithElbow(target, FREE, 0), settings
+
+
+def _verdict(planner, start, target, settings):
+    planner.forget_plans()
+    try:
+        return planner.linear(start, target, settings), None
+    except PlanError as e:
+        return None, str(e)
+
+
+def _deviation(kin, plan, start, target, settings):
+    """The largest distance (mm) and turn (degrees) of the executed path from the commanded line,
+    each point of the path compared with the line's at the same s."""
+    base, tool = settings.base_offset, settings.control_point_offset
+    line = StraightLine(kin.control_point(start, base, tool), target.carPos)
+    path = plan.path
+    positions = path.positions or tuple(i / (len(path.samples) - 1) for i in range(len(path.samples)))
+    worst_mm = worst_deg = 0.0
+    for a, b in zip(positions, positions[1:]):
+        for u in np.linspace(0.0, 1.0, POINTS_PER_STEP + 1)[1:-1]:
+            s = a + (b - a) * u
+            here = kin.control_point(path.joints_at(s), base, tool)
+            there = line.at(s)
+            worst_mm = max(worst_mm, math.dist(here.translation, there.translation))
+            turn = pin.log3(np.array(here.rotation).T @ np.array(there.rotation))
+            worst_deg = max(worst_deg, math.degrees(float(np.linalg.norm(turn))))
+    return worst_mm, worst_deg
+
+
+MOVES = st.tuples(
+    st.sampled_from(sorted(PROFILES)),
+    st.lists(st.floats(-20, 20), min_size=7, max_size=7),
+    st.lists(st.floats(-150, 150), min_size=3, max_size=3),
+    st.lists(st.floats(-30, 30), min_size=3, max_size=3),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(MOVES)
+def test_every_executed_point_is_within_the_tolerance_of_the_line_and_the_verdict_is_the_grids(move):
+    name, offsets, delta_xyz, delta_rpy = move
+    start, target, settings = _move(name, offsets[: len(PROFILES[name].joints)], delta_xyz, delta_rpy)
+    try:
+        PLANNERS[name]._check_joint_limits(start, settings.soft_limit_joint, "start")
+    except PlanError:
+        return
+    plan, refusal = _verdict(PLANNERS[name], start, target, settings)
+    grid_plan, grid_refusal = _verdict(GRID_PLANNERS[name], start, target, settings)
+    assert refusal == grid_refusal
+    if plan is None:
+        return
+    position, orientation = _deviation(PLANNERS[name].kinematics, plan, start, target, settings)
+    assert position <= planner_module.LINE_TOLERANCE_MM
+    assert orientation <= planner_module.LINE_TOLERANCE_DEGREES
+    assert plan.path.end == pytest.approx(grid_plan.path.end, abs=1e-3)
+
+
+def test_a_100_mm_line_takes_long_steps_on_the_grid():
+    start, target, settings = _move("panda", [0.0] * 7, (0.0, 100.0, 0.0), (0.0, 0.0, 0.0))
+    plan = PLANNERS["panda"].linear(start, target, settings)
+    grid = GRID_PLANNERS["panda"].linear(start, target, settings)
+    n = len(grid.path.samples) - 1
+    assert n == 50 and len(plan.path.samples) < n / 2
+    assert all(abs(s * n - round(s * n)) < 1e-9 for s in plan.path.positions)  # on the grid's points
+
+
+def test_the_position_bound_holds_on_a_long_step_and_is_not_far_above_it():
+    """The bound against the true deviation of one step of the Panda's joints, measured finely."""
+    profile = PROFILES["panda"]
+    kin = ArmKinematics(profile)
+    a = np.array(profile.start)
+    b = a + np.array([3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0])
+    dq = np.radians(b - a)
+    pa, pb = (kin.flange_placement(tuple(q)).translation for q in (a, b))
+    worst = max(float(np.linalg.norm(kin.flange_placement(tuple(a + u * (b - a))).translation - (pa + u * (pb - pa))))
+                for u in np.linspace(0, 1, 41))
+    lengths = kin.axis_distance_bounds
+    bound = ChordBounds(lengths, 0.0, kin._columns_held).position(dq, lengths, lengths)
+    assert worst <= bound <= 50 * worst
+
+
+def test_the_manipulability_floor_holds_along_a_step():
+    profile = PROFILES["panda"]
+    kin = ArmKinematics(profile)
+    a = np.array(profile.start)
+    b = a + np.array([1.0, -0.5, 0.0, 0.8, -1.0, 0.7, 0.5])
+    bounds = ChordBounds(kin.axis_distance_bounds, 0.0, kin._columns_held)
+    drift = bounds.jacobian_drift(np.radians(b - a))
+    floor = min(manipulability_floor(np.linalg.svd(_held_jacobian(kin, q), compute_uv=False), drift) for q in (a, b))
+    along = min(kin.manipulability(tuple(a + u * (b - a))) for u in np.linspace(0, 1, 21))
+    assert 0.0 < floor <= along
+
+
+def _held_jacobian(kin, q_deg):
+    q = kin._q(tuple(q_deg))
+    return pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL)[:, kin._columns_held]
