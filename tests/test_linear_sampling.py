@@ -27,7 +27,7 @@ PROFILES = {name: load_profile(name) for name in ("panda", "crane_x7", "xarm6")}
 PLANNERS = {name: Planner(p) for name, p in PROFILES.items()}
 GRID_PLANNERS = {name: Planner(p) for name, p in PROFILES.items()}
 for _grid in GRID_PLANNERS.values():
-    _grid.kinematics._arm_lengths = None  # no bounds: every sample on the grid, as before the long steps
+    _grid.kinematics._chain_lengths = None  # no bounds: every sample on the grid, as before the long steps
 # The executed path is checked at this many points between two samples.
 POINTS_PER_STEP = 8
 

@@ -237,7 +237,7 @@ class Controller:
             return refused
 
         def plan(planner: Planner, start, settings):
-            target = compose_relative(planner.pose(start, settings), carPoint) if relative else carPoint
+            target = compose_relative(planner.relative_start(start, settings), carPoint) if relative else carPoint
             return (planner.linear if linear else planner.ptp_cartesian)(start, target, settings)
 
         return self._enqueue_plan(plan)
@@ -254,7 +254,7 @@ class Controller:
 
             via, target = carPointR, carPointT
             if relative:
-                start_pose = planner.pose(start, settings)
+                start_pose = planner.relative_start(start, settings)
                 via, target = compose_relative(start_pose, via), compose_relative(start_pose, target)
             return plan_circular(planner, start, via, target, settings)
 

@@ -152,6 +152,7 @@ class ArmKinematics:
         self._last_start: tuple | None = None
         self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
+        self._chain_lengths = self._chain_order_lengths()
         self.closed_form = self._closed_form()
         self._chain = chain_fk(self.model, self.flange)
         self._start_signs = self.closed_form.signs(np.radians(profile.start)) if self.closed_form else None
@@ -209,6 +210,9 @@ class ArmKinematics:
         configuration, the chain's length from the joint to the flange. None unless the arm is one
         chain of revolute joints whose profile order is the chain's and Pinocchio's (then the
         Jacobian's columns are the profile's joints, base to flange)."""
+        return self._chain_lengths
+
+    def _chain_order_lengths(self) -> np.ndarray | None:
         if self._arm_lengths is None or self.index.tolist() != list(range(self.model.nv)):
             return None
         ids = [self.model.getJointId(j.urdf_name) for j in self.profile.joints]
@@ -470,12 +474,13 @@ class ArmKinematics:
         solution, _, _ = self._solve_from(q, flange_target, held, SEED_ITERATIONS)
         return None if solution is None else self._joints(solution)
 
-    def track_flange_newton(self, flange_target: pin.SE3, guess_deg, elbow: float | None):
+    def track_flange_newton(self, flange_target: pin.SE3, guess_deg, elbow: float | None, polish: bool = False):
         """A cheaper track_flange for a path's long steps: Newton's method from guess (a prediction
         of the solution, not a solved configuration), no damping and no active set. (joints in
         degrees, the flange's Jacobian at them, LOCAL, every joint's column), or None when it does not
         converge within NEWTON_ITERATIONS or leaves the joint limits: the caller takes a shorter
-        step, or track_flange."""
+        step, or track_flange. polish: one more step once within the tolerance (the end of a
+        path, whose pose the program reads back, lands on its target to rounding)."""
         model, data, fid = self.model, self.data, self.flange
         q = self._q(guess_deg)
         cols = self._columns_all
@@ -490,9 +495,13 @@ class ArmKinematics:
             J = full[:, cols]
             err = pin.log6(data.oMf[fid].actInv(flange_target)).vector
             if float(err[:3] @ err[:3]) < position_tolerance and float(err[3:] @ err[3:]) < rotation_tolerance:
+                if polish:
+                    polish = False
+                    q[cols] += J.T @ LLT(J @ J.T + NEWTON_DAMPING * _EYE6).solve(err)
+                    continue
                 if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
                     return None
-                return self._joints(q), full
+                return tuple(np.degrees(q[self.index]).tolist()), full
             q[cols] += J.T @ LLT(J @ J.T + NEWTON_DAMPING * _EYE6).solve(err)
         return None
 

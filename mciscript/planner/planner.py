@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from eigenpy import SelfAdjointEigenSolver
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
@@ -39,6 +40,7 @@ MAX_JOINT_JUMP = 5.0  # degrees
 LINE_TOLERANCE_MM = 0.1
 LINE_TOLERANCE_DEGREES = 0.05
 INITIAL_STRIDE_MM = 8.0  # the first long step tried; later ones are sized by the bounds
+MAX_BACKOFF = 16  # grid steps: where long steps keep failing, they are tried this rarely
 # Near a limit the grid's own checks decide (with their messages): a long step is not taken
 # when a joint would come within the step's widest turn of its soft limit, or would need more
 # than this share of its maximum speed.
@@ -90,6 +92,19 @@ class Planner:
         self.collisions = CollisionModel(profile, fixed_boxes, profile.planner.collision_margin)
         self._refused: dict[tuple, str] = {}  # recent linear moves refused, by (start, target, settings)
         self._planned: dict[tuple, Plan] = {}  # recent linear plans (immutable), by the same key
+        self._chord_bounds: dict[tuple, ChordBounds | None] = {}
+        self._last_control_point: tuple | None = None
+
+    def chord_bounds(self, tool_length: float, columns) -> ChordBounds | None:
+        """The bounds of planner/chord.py for this arm and a control point tool_length (m) from the
+        flange (the last few kept); None when the arm is not a chain they hold for."""
+        key = (tool_length, tuple(columns))
+        found = self._chord_bounds.get(key, False)
+        if found is False:
+            distances = self.kinematics.axis_distance_bounds
+            found = None if distances is None else ChordBounds(distances, tool_length, columns)
+            _remember(self._chord_bounds, key, found, 8)
+        return found
 
     def forget_plans(self) -> None:
         """Drop the remembered linear plans and refusals (a benchmark measures planning itself)."""
@@ -100,6 +115,21 @@ class Planner:
 
     def pose(self, joints, settings) -> CarPosWithElbow:
         return self.kinematics.pose(joints, settings.base_offset, settings.control_point_offset)
+
+    def relative_start(self, joints, settings) -> CarPosWithElbow:
+        """The pose a relative move composes its delta with: the control point and the elbow, with
+        structFlag 0 (a relative move's structFlag is its own: the start's is not computed)."""
+        kin = self.kinematics
+        elbow = float(joints[kin.redundant]) if kin.redundant is not None else 0.0
+        return CarPosWithElbow(self._control_point(joints, settings), elbow, 0)
+
+    def _control_point(self, joints, settings) -> HgMatrix:
+        """kinematics.control_point, the last one kept (a relative move asks twice for its start's)."""
+        key = (tuple(joints), settings.base_offset, settings.control_point_offset)
+        last = self._last_control_point
+        if last is None or last[0] != key:
+            last = self._last_control_point = (key, self.kinematics.control_point(joints, *key[1:]))
+        return last[1]
 
     # ---- PTP ------------------------------------------------------------------------------------
 
@@ -235,11 +265,9 @@ class Planner:
         circular move gives its arc: mciscript/planner/circular.py); grid: a sample at every grid
         point (no long steps)."""
         kin = self.kinematics
-        base, tool = settings.base_offset, settings.control_point_offset
-        start_pose = kin.control_point(start, base, tool)
+        start_pose = self._control_point(start, settings)
         self._check_point_in_box(target.carPos.translation, settings.soft_limit_cartesian, "the target")
         cartesian = cartesian or StraightLine(start_pose, target.carPos)
-        p0 = start_pose.translation
         length, angle = cartesian.length, cartesian.angle
         self.check_struct_flag(target.structFlag)
         # A linear move keeps the branch; label bits (a joint's sign, say) come out as the line
@@ -402,12 +430,12 @@ class _LineWalk:
         self.box = settings.soft_limit_cartesian
         self.speed = _path_speed(self.length, self.angle, settings)
         self.max_speeds = settings.max_speed_joint
-        distances = self.kin.axis_distance_bounds
         self.bounds = None
-        if distances is not None and math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
+        if math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
             self.columns = self.kin._columns_held if self.kin.redundant is not None else self.kin._columns_all
             tool_length = float(np.linalg.norm(tool.translation))
-            self.bounds = ChordBounds(distances, tool_length, self.columns)
+            self.bounds = planner.chord_bounds(tool_length, self.columns)
+        if self.bounds is not None:
             # IK's own tolerance at the samples, on the control point (its rotation moves the tool's tip)
             self.sample_position = POSITION_TOLERANCE + ROTATION_TOLERANCE * tool_length
             self.turn_radians = math.radians(self.angle)
@@ -417,7 +445,7 @@ class _LineWalk:
         samples, grid = [self.start], [0]
         k, previous, facts = 0, self.start, None
         stride = max(1, round(INITIAL_STRIDE_MM * self.n / self.length)) if self.length > STILL_MM else 1
-        slope = None  # degrees per grid step, from the last two samples
+        wait, backoff = 0, 1  # grid steps before a long step is tried again, after one failed
         while k < self.n:
             m = min(self.n, k + stride)
             if self.box_failure is not None:
@@ -427,16 +455,20 @@ class _LineWalk:
                 if facts is None:
                     facts = self._facts_at(k, previous)
                 if facts is not None:
-                    found = self._long_step(k, m, previous, slope, facts)
+                    found = self._long_step(k, m, previous, _extrapolate(samples, grid, m), facts)
             if found is None and m > k + 1:
                 stride = (m - k) // 2
+                if stride == 1:
+                    wait, backoff = backoff, min(2 * backoff, MAX_BACKOFF)
                 continue
             if found is None:
                 joints, facts = self._grid_step(m, previous), None
+                wait -= 1
+                stride = 2 if wait <= 0 else 1
             else:
                 joints, facts, room = found
                 stride = max(1, min(2 * (m - k), int((m - k) * room)))
-            slope = tuple((b - a) / (m - k) for a, b in zip(previous, joints))
+                backoff = 1
             samples.append(joints)
             grid.append(m)
             k, previous = m, joints
@@ -464,7 +496,7 @@ class _LineWalk:
         xyz = self.cartesian.position_at(s)
         # The line's poses as _interpolate gives them, built straight into the flange pose tracked
         # (the same numbers as through HgMatrix and to_se3).
-        rotation = self.ra @ pin.exp3(s * self.turn)
+        rotation = self.ra @ pin.exp3(s * self.turn) if self.angle else self.ra  # (exp3(0) is exactly I)
         flange = self.base.actInv(pin.SE3(rotation, np.array(xyz) / 1000.0)) * self.tool_inverse
         elbow0, elbow1 = self.elbows
         return xyz, flange, None if self.kin.redundant is None else elbow0 + (elbow1 - elbow0) * s
@@ -496,7 +528,9 @@ class _LineWalk:
     def _jacobian_facts(self, jacobian: np.ndarray):
         """What the bounds need of a sample's flange Jacobian: the singular values of the columns
         IK moves, and the flange origin's distance from each joint's axis (its columns' linear parts)."""
-        values = np.linalg.svd(jacobian[:, self.columns], compute_uv=False).tolist()
+        held = jacobian[:, self.columns]
+        # (the eigenvalues of J Jᵀ are the squared singular values; this is 2x faster than an SVD)
+        values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held @ held.T).eigenvalues().tolist()]
         linear = jacobian[:3]
         return values, np.sqrt(np.einsum("ij,ij->j", linear, linear)).tolist()
 
@@ -505,15 +539,14 @@ class _LineWalk:
         found = self.kin.track_flange_newton(flange, joints, elbow)  # (already there: its Jacobian)
         return self._jacobian_facts(found[1]) if found is not None else None
 
-    def _long_step(self, k: int, m: int, previous, slope, facts):
+    def _long_step(self, k: int, m: int, previous, guess, facts):
         """The sample at grid index m, solved from k's, when the bounds prove the joints'
         interpolation between them on the path and clear of every limit: (joints, the facts of
         their Jacobian, how much longer a step the bounds would have allowed); None when not (the
         walk takes a shorter step)."""
         _, flange, elbow = self._pose_at(m)
         steps = m - k
-        guess = previous if slope is None else tuple(a + d * steps for a, d in zip(previous, slope))
-        found = self.kin.track_flange_newton(flange, guess, elbow)
+        found = self.kin.track_flange_newton(flange, guess, elbow, polish=m == self.n)
         if found is None:
             return None
         joints, jacobian = found
@@ -540,6 +573,22 @@ class _LineWalk:
             return None
         room = 0.95 * math.sqrt(min(LINE_TOLERANCE_MM / position, LINE_TOLERANCE_DEGREES / orientation))
         return joints, new_facts, room
+
+
+def _extrapolate(samples, grid, m: int) -> tuple[float, ...]:
+    """A guess of the joints at grid index m: on the line through the last two samples (the
+    start itself at first). (Through the last three was tried: Newton took as many steps.)"""
+    known = list(zip(grid[-2:], samples[-2:]))
+    if len(known) == 1:
+        return samples[-1]
+    weights = []
+    for i, (ki, _) in enumerate(known):
+        w = 1.0
+        for j, (kj, _) in enumerate(known):
+            if j != i:
+                w *= (m - kj) / (ki - kj)
+        weights.append(w)
+    return tuple(sum(w * q[d] for w, (_, q) in zip(weights, known)) for d in range(len(samples[-1])))
 
 
 def _remember(memo: dict, key, value, size: int = 64) -> None:
