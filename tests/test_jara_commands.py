@@ -20,6 +20,7 @@ from mciscript.mcitypes import (
     HgMatrix,
     LimitValue,
 )
+from mciscript.planner.planner import LINE_TOLERANCE_MM
 from mciscript.profile import load_profile
 
 NAN, INF = math.nan, math.inf
@@ -64,10 +65,11 @@ def queued_plans(controller):
 
 
 def positions(controller, plan) -> np.ndarray:
+    """The control point along the path as it runs, at 401 points (the samples are farther apart)."""
     settings = controller.settings
-    return np.array([controller.planner.kinematics.control_point(q, settings.base_offset,
+    return np.array([controller.planner.kinematics.control_point(plan.path.joints_at(s), settings.base_offset,
                                                                  settings.control_point_offset).translation
-                     for q in plan.path.samples])
+                     for s in np.linspace(0.0, 1.0, 401)])
 
 
 # ---- moveCircularCartesianAbs/Rel: bad values -------------------------------------------------
@@ -161,9 +163,8 @@ def test_rel_points_are_both_relative_to_the_start_of_the_motion_the_end_of_the_
     assert panda.moveCircularCartesianRel(via, target).id == OK
     arc = plans[1]
     assert arc.kind == "circular" and arc.path.start == plans[0].target
-    points = positions(panda, arc)
+    points = positions(panda, arc)  # (under 0.5 mm apart: one of them is within 1 mm of the via point)
     via_abs = np.array(compose_relative(queue_end, via).carPos.translation)
-    # A sample every 2 mm at most along the arc: one of them is within 1 mm of the via point.
     assert min(np.linalg.norm(points - via_abs, axis=1)) < 1.0
     assert SimulatedClock(panda).sync().id == OK
     assert_same_pose(current(panda).carPos, compose_relative(queue_end, target).carPos)
@@ -179,7 +180,8 @@ def test_abs_arc_starts_at_the_end_of_the_queue_and_passes_the_via_point(panda):
     assert plans[1].path.start == plans[0].target
     points = positions(panda, plans[1])
     assert min(np.linalg.norm(points - np.array(via.carPos.translation), axis=1)) < 1.0
-    assert max(points[:, 1]) == pytest.approx(y + 60, abs=0.1)  # the arc's top is the via point
+    # The arc's top is the via point (the path within LINE_TOLERANCE_MM of the arc, IK's 0.001 mm).
+    assert max(points[:, 1]) == pytest.approx(y + 60, abs=LINE_TOLERANCE_MM + 0.001)
     assert SimulatedClock(panda).sync().id == OK
     assert_same_pose(current(panda).carPos, target.carPos)
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.planner import planner as planner_module
-from mciscript.planner.chord import ChordBounds, manipulability_floor
+from mciscript.planner.chord import ChordBounds, SampleFacts, curvatures, manipulability_floor, moment
 from mciscript.planner.kinematics import ArmKinematics
 from mciscript.planner.planner import PlanError, Planner, StraightLine
 from mciscript.profile import load_profile
@@ -114,19 +114,58 @@ def test_a_100_mm_line_takes_long_steps_on_the_grid():
     assert all(abs(s * n - round(s * n)) < 1e-9 for s in plan.path.positions)  # on the grid's points
 
 
-def test_the_position_bound_holds_on_a_long_step_and_is_not_far_above_it():
-    """The bound against the true deviation of one step of the Panda's joints, measured finely."""
+def _facts(kin, q_deg, tool):
+    q = kin._q(tuple(q_deg))
+    pin.computeJointJacobians(kin.model, kin.data, q)
+    pin.updateFramePlacement(kin.model, kin.data, kin.flange)
+    J = pin.getFrameJacobian(kin.model, kin.data, kin.flange, pin.LOCAL)
+    linear = J[:3]
+    return SampleFacts([], list(np.linalg.norm(linear, axis=0)), linear + np.cross(J[3:], tool.reshape(3, 1), axis=0), J[3:])
+
+
+@pytest.mark.parametrize("turns", [(3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0), (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, -1.5),
+                                   (0.0, 4.0, 0.0, -6.0, 0.0, 2.0, 0.0)])
+def test_the_position_bounds_hold_on_a_long_step_and_are_not_far_above_it(turns):
+    """Both bounds against the true deviation of one step of the Panda's joints from its chord,
+    measured finely, for the control point 0.1034 m beyond the flange."""
     profile = PROFILES["panda"]
     kin = ArmKinematics(profile)
+    tool = np.array([0.0, 0.0, 0.1034])
     a = np.array(profile.start)
-    b = a + np.array([3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0])
+    b = a + np.array(turns)
     dq = np.radians(b - a)
-    pa, pb = (kin.flange_placement(tuple(q)).translation for q in (a, b))
-    worst = max(float(np.linalg.norm(kin.flange_placement(tuple(a + u * (b - a))).translation - (pa + u * (pb - pa))))
-                for u in np.linspace(0, 1, 41))
-    lengths = kin.axis_distance_bounds
-    bound = ChordBounds(lengths, 0.0, kin._columns_held).position(dq, lengths, lengths)
-    assert worst <= bound <= 50 * worst
+
+    def point(q):
+        f = kin.flange_placement(tuple(q))
+        return f.translation + f.rotation @ tool
+
+    pa, pb = point(a), point(b)
+    worst = max(float(np.linalg.norm(point(a + u * (b - a)) - (pa + u * (pb - pa)))) for u in np.linspace(0, 1, 81))
+    bounds = ChordBounds(kin.axis_distance_bounds, float(np.linalg.norm(tool)), kin._columns_held)
+    fa, fb = _facts(kin, a, tool), _facts(kin, b, tool)
+    turns_abs = [abs(v) for v in dq]
+    distances = bounds.step_distances(turns_abs, fa.distances, fb.distances)
+    by_distances = moment(turns_abs, distances, 2) / 8.0
+    by_curvature = (curvatures(dq, fa)[0] + curvatures(dq, fb)[0] + moment(turns_abs, distances, 3)) / 16.0
+    assert worst <= by_curvature <= 3 * worst
+    assert worst <= by_distances <= 50 * worst
+    assert bounds.deviation(dq, 0.0, fa, fb)[0] == pytest.approx(min(by_distances, by_curvature))
+
+
+def test_the_acceleration_at_a_sample_is_the_second_difference_of_the_path():
+    profile = PROFILES["panda"]
+    kin = ArmKinematics(profile)
+    tool = np.array([0.0, 0.0, 0.1034])
+    a = np.array(profile.start)
+    d = np.array([3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0])
+
+    def point(u):
+        f = kin.flange_placement(tuple(a + u * d))
+        return f.translation + f.rotation @ tool
+
+    h = 1e-3
+    second_difference = (point(h) - 2 * point(0.0) + point(-h)) / h**2
+    assert curvatures(np.radians(d), _facts(kin, a, tool))[0] == pytest.approx(float(np.linalg.norm(second_difference)), rel=1e-4)
 
 
 def test_the_manipulability_floor_holds_along_a_step():
@@ -144,3 +183,22 @@ def test_the_manipulability_floor_holds_along_a_step():
 def _held_jacobian(kin, q_deg):
     q = kin._q(tuple(q_deg))
     return pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL)[:, kin._columns_held]
+
+
+@pytest.mark.parametrize("turns", [(3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0), (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, -1.5),
+                                   (0.0, 4.0, 0.0, -6.0, 0.0, 2.0, 0.0)])
+def test_the_orientation_bound_holds_on_a_long_step(turns):
+    """The hand's turn from the slerp between the step's ends, measured finely, against the bound."""
+    profile = PROFILES["panda"]
+    kin = ArmKinematics(profile)
+    tool = np.array([0.0, 0.0, 0.1034])
+    a = np.array(profile.start)
+    b = a + np.array(turns)
+    dq = np.radians(b - a)
+    ra, rb = (kin.flange_placement(tuple(q)).rotation for q in (a, b))
+    turn = pin.log3(ra.T @ rb)
+    worst = max(float(np.linalg.norm(pin.log3((ra @ pin.exp3(u * turn)).T @ kin.flange_placement(tuple(a + u * (b - a))).rotation)))
+                for u in np.linspace(0, 1, 81))
+    bounds = ChordBounds(kin.axis_distance_bounds, float(np.linalg.norm(tool)), kin._columns_held)
+    bound = bounds.deviation(dq, float(np.linalg.norm(turn)), _facts(kin, a, tool), _facts(kin, b, tool))[1]
+    assert worst <= bound <= 2.0 * math.asin(min(1.0, (float(np.abs(dq).sum()) ** 2 + float(np.linalg.norm(turn)) ** 2) / 16.0))

@@ -7,11 +7,15 @@ space. For a serial chain of revolute joints these bounds hold for every u (the
 derivation is in docs/controller.md, "How far a linear move strays between its
 samples"):
 
-- the control point is at most  Σ_ij |Δq_i||Δq_j| R_max(i,j) / 8  from the
-  point of the chord at u, R_j bounding its distance from joint j's axis on
-  the step (joint max(i, j) the later of the two in the chain);
-- the orientation is at most  2 asin((S² + θ²) / 16)  from the slerp at u,
-  with S = Σ|Δq_i| and θ the slerp's turn between the samples;
+- the control point is at most  max|p''| / 8  from the point of the chord at
+  u, where |p''| <= Σ_ij |Δq_i||Δq_j| R_max(i,j) (R_j bounding its distance
+  from joint j's axis on the step, joint max(i, j) the later of the two in the
+  chain), and also |p''| <= (|p''(0)| + |p''(1)| + max|p'''|) / 2, with p''
+  at the samples computed from their Jacobians and
+  |p'''| <= Σ_ijk |Δq_i||Δq_j||Δq_k| R_max(i,j,k);
+- the orientation is at most  2 asin((A + θ²) / 16)  from the slerp at u,
+  θ the slerp's turn between the samples and A = S² (S = Σ|Δq_i|) or, from
+  the Jacobians at the samples, a bound like the position's;
 - every singular value of the flange Jacobian is within  u · Σ_i |Δq_i| w_i
   of its value at u = 0 (and likewise from u = 1), which bounds the
   manipulability from below all along.
@@ -22,8 +26,18 @@ Radians and metres, as Pinocchio's; joints in the chain's order, base first.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+
+
+class SampleFacts(NamedTuple):
+    """What the bounds need of a sample's flange Jacobian (Pinocchio's LOCAL frame)."""
+
+    singular_values: list  # of the columns IK moves
+    distances: list  # the flange origin's distance from each joint's axis (m)
+    linear: np.ndarray  # (3, n): each joint's column, linear part, at the control point
+    angular: np.ndarray  # (3, n): each joint's axis
 
 
 class ChordBounds:
@@ -39,34 +53,69 @@ class ChordBounds:
         # w_i bounds the Frobenius norm of ∂J/∂q_i over the columns kept.
         self.drift_weights = [float(v) for v in np.sqrt((flange[:, columns] ** 2 + 1.0).sum(axis=1))]
 
-    def position(self, dq, r_a, r_b) -> float:
-        """m: how far the control point can be from the chord between two samples; dq the
-        step's turns, r_a and r_b the flange origin's distances from each axis at the samples."""
-        a = [abs(v) for v in dq]
-        # Beyond each joint, how far the later joints can move the flange relative to its axis.
-        beyond, later = [0.0] * len(a), 0.0
-        for j in range(len(a) - 1, -1, -1):
-            beyond[j] = later
-            later += a[j] * self.lengths[j]
-        bound, earlier = 0.0, 0.0
-        for j, aj in enumerate(a):
-            # On the step, the distance from axis j is within half the travel of the nearer sample's.
-            r = min(self.lengths[j], (r_a[j] + r_b[j] + beyond[j]) / 2.0) + self.tool
-            bound += r * aj * (aj + 2.0 * earlier)  # the pairs (i, j), i <= j, of which j is the later
-            earlier += aj
-        return bound / 8.0
+    def deviation(self, dq, turn: float, a: SampleFacts, b: SampleFacts) -> tuple[float, float]:
+        """How far the control point (m) and the orientation (rad) can be from the path between
+        samples a and b: the step's turns dq, the slerp's turn `turn` (rad) between them."""
+        turns = [abs(v) for v in dq]
+        s = sum(turns)
+        dq = np.asarray(dq)
+        (pa, ma), (pb, mb) = curvatures(dq, a), curvatures(dq, b)
+        distances = self.step_distances(turns, a.distances, b.distances)
+        # |p''| all along: by the distances alone, or exactly at the samples and within |p'''| between.
+        acceleration = min(moment(turns, distances, 2), (pa + pb + moment(turns, distances, 3)) / 2.0)
+        # |f''| of any unit vector f fixed in the hand: its distance from every axis is at most 1.
+        spread = min(s * s, (ma + mb + s**3) / 2.0)
+        # f is within spread / 8 of the chord, the slerp's g within turn² / 8 of the same chord,
+        # and the rotation between them turns by 2 asin(|f - g| / 2) for the worst f.
+        return acceleration / 8.0, 2.0 * math.asin(min(1.0, (spread + turn * turn) / 16.0))
 
-    @staticmethod
-    def orientation(dq, turn: float) -> float:
-        """rad: how far the orientation can be from the slerp between the samples, which turns
-        by `turn` rad."""
-        s = sum(abs(v) for v in dq)
-        return 2.0 * math.asin(min(1.0, (s * s + turn * turn) / 16.0))
+    def step_distances(self, turns, r_a, r_b) -> list:
+        """R_j: bounds on the control point's distance from each joint's axis all along the
+        step, from the flange's distances r_a, r_b at the samples. Only the joints after j move
+        the flange relative to axis j, each by at most its turn times its own L, so on the step
+        the distance is within half that travel of the nearer sample's."""
+        beyond, later = [0.0] * len(turns), 0.0
+        for j in range(len(turns) - 1, -1, -1):
+            beyond[j] = later
+            later += turns[j] * self.lengths[j]
+        return [min(length, (ra + rb + travel) / 2.0) + self.tool
+                for length, ra, rb, travel in zip(self.lengths, r_a, r_b, beyond)]
 
     def jacobian_drift(self, dq) -> float:
         """A bound on the change of the flange Jacobian (spectral norm) from the nearer sample to
         any point of the step."""
         return sum(abs(v) * w for v, w in zip(dq, self.drift_weights)) / 2.0
+
+
+def moment(turns, distances, order: int) -> float:
+    """The sum, over the ordered tuples of `order` joints, of the product of their turns times R
+    of the latest joint among them: a bound on |p''| (order 2) or |p'''| (order 3), each partial
+    derivative of p being a cross product of unit axes with the control point's offset from the
+    latest joint's axis. Grouped by the latest joint j: (P_j^order - P_(j-1)^order) R_j, P_j the
+    sum of the turns up to j."""
+    bound, before = 0.0, 0.0
+    for turn, r in zip(turns, distances):
+        upto = before + turn
+        bound += (upto**order - before**order) * r
+        before = upto
+    return bound
+
+
+def curvatures(dq: np.ndarray, facts: SampleFacts) -> tuple[float, float]:
+    """At a sample, the joints turning by dq per unit of u: |p''| of the control point, and a
+    bound on |f''| for every unit vector f fixed in the hand. With c_j = Δq_j (2 Σ_(i<j) Δq_i ω_i
+    + Δq_j ω_j): p'' = Σ_j c_j × v_j (v_j the linear part of joint j's column at the control
+    point), and f'' = M f with M = Σ_j [c_j]× [ω_j]× = Σ_j (ω_j c_jᵀ - (c_j · ω_j) I), |M f| <= |M|
+    (Frobenius)."""
+    turns = facts.angular * dq  # Δq_i ω_i, column by column
+    c = (2.0 * (np.cumsum(turns, axis=1) - turns) + turns) * dq
+    p = np.cross(c, facts.linear, axis=0).sum(axis=1)
+    m = facts.angular @ c.T
+    m -= float(np.einsum("ij,ij->", c, facts.angular)) * _EYE3
+    return math.sqrt(float(p @ p)), math.sqrt(float(np.einsum("ij,ij->", m, m)))
+
+
+_EYE3 = np.eye(3)
 
 
 def manipulability_floor(singular_values, drift: float) -> float:

@@ -17,7 +17,7 @@ from eigenpy import SelfAdjointEigenSolver
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
 from mciscript.numtext import format_number
-from mciscript.planner.chord import ChordBounds, manipulability_floor
+from mciscript.planner.chord import ChordBounds, SampleFacts, manipulability_floor
 from mciscript.planner.collision import CollisionModel
 from mciscript.planner.kinematics import POSITION_TOLERANCE, ROTATION_TOLERANCE, ArmKinematics, to_se3
 from mciscript.planner.paths import JointPath, SampledPath
@@ -434,6 +434,7 @@ class _LineWalk:
         if math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
             self.columns = self.kin._columns_held if self.kin.redundant is not None else self.kin._columns_all
             tool_length = float(np.linalg.norm(tool.translation))
+            self.tool_offset = tool.translation.reshape(3, 1)  # the control point in the flange's frame (m)
             self.bounds = planner.chord_bounds(tool_length, self.columns)
         if self.bounds is not None:
             # IK's own tolerance at the samples, on the control point (its rotation moves the tool's tip)
@@ -472,7 +473,16 @@ class _LineWalk:
             samples.append(joints)
             grid.append(m)
             k, previous = m, joints
+        if facts is None and len(samples) > 1:  # (a long step's end is polished as it is solved)
+            samples[-1] = self._polished_end(samples[-1])
         return samples, grid
+
+    def _polished_end(self, joints):
+        """The end of the path one Newton step closer to its target than IK's tolerance: the pose
+        a program reads back at the end is the target to rounding, however the walk got there."""
+        _, flange, elbow = self._pose_at(self.n)
+        found = self.kin.track_flange_newton(flange, joints, elbow, polish=True)
+        return joints if found is None else found[0]
 
     def _first_box_failure(self, p0, box) -> int | None:
         """The grid index where the Cartesian soft limits refuse the path (BoxWatch), None if
@@ -525,14 +535,14 @@ class _LineWalk:
                             f"(a joint jumps {format_number(jump)} degrees)")
         return joints
 
-    def _jacobian_facts(self, jacobian: np.ndarray):
-        """What the bounds need of a sample's flange Jacobian: the singular values of the columns
-        IK moves, and the flange origin's distance from each joint's axis (its columns' linear parts)."""
+    def _jacobian_facts(self, jacobian: np.ndarray) -> SampleFacts:
+        """What the bounds need of a sample's flange Jacobian (LOCAL)."""
         held = jacobian[:, self.columns]
         # (the eigenvalues of J Jᵀ are the squared singular values; this is 2x faster than an SVD)
         values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held @ held.T).eigenvalues().tolist()]
-        linear = jacobian[:3]
-        return values, np.sqrt(np.einsum("ij,ij->j", linear, linear)).tolist()
+        linear, angular = jacobian[:3], jacobian[3:]
+        distances = np.sqrt(np.einsum("ij,ij->j", linear, linear)).tolist()
+        return SampleFacts(values, distances, linear + np.cross(angular, self.tool_offset, axis=0), angular)
 
     def _facts_at(self, k: int, joints):
         _, flange, elbow = self._pose_at(k)
@@ -563,13 +573,14 @@ class _LineWalk:
         dq = [math.radians(t) for t in turns]
         new_facts = self._jacobian_facts(jacobian)
         bounds = self.bounds
-        position = (bounds.position(dq, facts[1], new_facts[1]) + self.sample_position) * 1000.0 \
-            + self.cartesian.chord_error(steps / self.n)
-        orientation = math.degrees(bounds.orientation(dq, self.turn_radians * steps / self.n) + ROTATION_TOLERANCE)
+        position, orientation = bounds.deviation(dq, self.turn_radians * steps / self.n, facts, new_facts)
+        position = (position + self.sample_position) * 1000.0 + self.cartesian.chord_error(steps / self.n)
+        orientation = math.degrees(orientation + ROTATION_TOLERANCE)
         if position > LINE_TOLERANCE_MM or orientation > LINE_TOLERANCE_DEGREES:
             return None
         drift = bounds.jacobian_drift(dq)
-        if min(manipulability_floor(facts[0], drift), manipulability_floor(new_facts[0], drift)) < self.min_manipulability:
+        floors = (manipulability_floor(f.singular_values, drift) for f in (facts, new_facts))
+        if min(floors) < self.min_manipulability:
             return None
         room = 0.95 * math.sqrt(min(LINE_TOLERANCE_MM / position, LINE_TOLERANCE_DEGREES / orientation))
         return joints, new_facts, room
