@@ -88,7 +88,7 @@ class PlannerSettings:
     """How the planner checks paths for this arm."""
 
     min_manipulability: float  # below this (sqrt det J Jᵀ, m and rad) a configuration counts as singular
-    linear_step: float  # mm between IK samples along a linear path
+    linear_step: float  # mm between the grid points a linear path is checked on (its IK samples sit on them)
     gripper_speed: float  # % of the opening per second
     tracking_error_limit: float = 5.0  # degrees between setpoint and measured joint: past it, an alarm
     collision_margin: float = 10.0  # mm: the closest the pre-flight lets the arm come to itself, the floor, a fixed box

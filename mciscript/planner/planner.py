@@ -286,12 +286,12 @@ class Planner:
             if n > MAX_LINEAR_SAMPLES:
                 raise PlanError(f"the {cartesian.kind} path is too long to check ({format_number(length)} mm, {format_number(angle)} degrees)")
             walk = _LineWalk(self, start, start_pose, target.carPos, cartesian, settings, n, (elbow0, elbow1), grid)
-            samples, grid = walk.run()
-            path = SampledPath(tuple(samples), None if len(grid) == n + 1 else tuple(k / n for k in grid))
+            samples, indices = walk.run()
+            path = SampledPath(tuple(samples), None if len(indices) == n + 1 else tuple(k / n for k in indices))
             limits = self._linear_limits(length, angle, samples, settings, f"{cartesian.kind} move")
             if limits is None:  # nothing moves: the arm is there already
                 return Plan(path, None, cartesian.kind)
-            self._check_joint_speeds(samples, grid, n, limits.velocity, settings, length, angle)
+            self._check_joint_speeds(samples, indices, n, limits.velocity, settings, length, angle)
         except PlanError:
             # An unreachable target is said so, not found on the way. (A path that gets there has
             # reached it: the target's own IK, slower than the whole path, runs only on a refusal.)
@@ -312,16 +312,16 @@ class Planner:
             return timed(velocity, settings.accel_time_joint, what) if math.isfinite(velocity) else None
         return timed(velocity, settings.accel_time_cartesian, what)
 
-    def _check_joint_speeds(self, samples, grid, n: int, path_velocity: float, settings, length: float, angle: float) -> None:
+    def _check_joint_speeds(self, samples, indices, n: int, path_velocity: float, settings, length: float, angle: float) -> None:
         """ṡ · dq/ds must stay within every joint's speed limit all along the path; the samples
-        are at s = grid[i] / n, the joints linear in s between them."""
+        are at s = indices[i] / n, the joints linear in s between them."""
         limits = settings.max_speed_joint
         for i in range(1, len(samples)):
-            steps = grid[i] - grid[i - 1]
+            steps = indices[i] - indices[i - 1]
             for j, (a, b) in enumerate(zip(samples[i - 1], samples[i])):
                 needed = abs(b - a) * n / steps * path_velocity
                 if needed > limits[j] * (1 + 1e-9):
-                    where = _along(length, angle, grid[i] / n)
+                    where = _along(length, angle, indices[i] / n)
                     raise PlanError(
                         f"J{j + 1} would need {format_number(needed)} degree/s {where}, above its maximum speed "
                         f"{format_number(limits[j])} (lower the Cartesian speed)"
