@@ -30,6 +30,7 @@ registers), REG_WRITE of several packets, the Protocol 1.0.
 from __future__ import annotations
 
 import errno
+import functools
 import math
 import os
 import random
@@ -107,6 +108,14 @@ _RANGES = {
 _FIELDS_BY_ADDRESS = sorted(ct.CONTROL_TABLE.items(), key=lambda item: item[1].address)
 
 
+@functools.cache
+def _register(name: str) -> tuple[int, int, bool]:
+    """(address, size, signed) of register name: a servo reads and sets registers many times
+    a cycle, and the simulated bus must answer about as fast as servos do."""
+    f = ct.field(name)
+    return f.address, f.size, name in ct.SIGNED
+
+
 def _counts_per_s(velocity_units: float) -> float:
     return velocity_units * ct.RPM_PER_VELOCITY_UNIT / 60.0 * ct.COUNTS_PER_REVOLUTION
 
@@ -155,12 +164,12 @@ class SimulatedServo:
     # Registers, without the servo's rules.
 
     def __getitem__(self, name: str) -> int:
-        f = ct.field(name)
-        return ct.decode(name, self.table[f.address : f.address + f.size])
+        address, size, signed = _register(name)
+        return int.from_bytes(self.table[address : address + size], "little", signed=signed)
 
     def __setitem__(self, name: str, value: int) -> None:
-        f = ct.field(name)
-        self.table[f.address : f.address + f.size] = ct.encode(name, value)
+        address, size, signed = _register(name)
+        self.table[address : address + size] = int(value).to_bytes(size, "little", signed=signed)
 
     def seed(self, n: int) -> None:
         """Seed the random drops and corruptions of this servo's replies."""
@@ -462,27 +471,34 @@ class SimulatedServo:
 
     def _refresh(self) -> None:
         """The Present registers from the state."""
-        units = self.velocity / _counts_per_s(1.0)
-        self["Present Position"] = round(self.position)
-        self["Present Velocity"] = round(units)
-        self["Velocity Trajectory"] = round(units)
-        self["Position Trajectory"] = round(self._target)
-        self["Present Current"] = self._current()
-        top = _counts_per_s(self.model.no_load_rpm / ct.RPM_PER_VELOCITY_UNIT)
-        self["Present PWM"] = round(max(-1.0, min(1.0, self.velocity / top)) * self["PWM Limit"])
-        self["Present Input Voltage"] = round(self.input_voltage / ct.VOLTAGE_UNIT_V)
-        self["Present Temperature"] = round(self.temperature)
-        self["Realtime Tick"] = int((self._time or 0.0) * 1000) % 32768
-        moving = self.torque and (abs(units) > self["Moving Threshold"] or self.position != self._target)
-        in_position = self.torque and abs(self._target - self.position) < 1.0
-        self["Moving"] = int(moving)
-        self["Moving Status"] = (ct.MOVING_STATUS_IN_POSITION if in_position else 0) | (
-            ct.MOVING_STATUS_PROFILE_ONGOING if moving else 0
-        )
+        table = self.table
 
-    def _current(self) -> int:
+        def put(name: str, value: int) -> None:  # self[name] = value, without the lookups
+            address, size, signed = _register(name)
+            table[address : address + size] = value.to_bytes(size, "little", signed=signed)
+
+        units = self.velocity / _counts_per_s(1.0)
+        torque = self.torque
+        put("Present Position", round(self.position))
+        put("Present Velocity", round(units))
+        put("Velocity Trajectory", round(units))
+        put("Position Trajectory", round(self._target))
+        put("Present Current", self._current(torque))
+        top = _counts_per_s(self.model.no_load_rpm / ct.RPM_PER_VELOCITY_UNIT)
+        put("Present PWM", round(max(-1.0, min(1.0, self.velocity / top)) * self["PWM Limit"]))
+        put("Present Input Voltage", round(self.input_voltage / ct.VOLTAGE_UNIT_V))
+        put("Present Temperature", round(self.temperature))
+        put("Realtime Tick", int((self._time or 0.0) * 1000) % 32768)
+        moving = torque and (abs(units) > self["Moving Threshold"] or self.position != self._target)
+        in_position = torque and abs(self._target - self.position) < 1.0
+        put("Moving", int(moving))
+        put("Moving Status", (ct.MOVING_STATUS_IN_POSITION if in_position else 0) | (
+            ct.MOVING_STATUS_PROFILE_ONGOING if moving else 0
+        ))
+
+    def _current(self, torque: bool) -> int:
         """A plausible current (units): some holding current, plus what accelerating takes."""
-        if not self.torque:
+        if not torque:
             return 0
         direction = math.copysign(1.0, self.velocity) if self.velocity else 0.0
         units = 5.0 * direction + 0.002 * self.acceleration
