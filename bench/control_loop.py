@@ -63,6 +63,11 @@ def serve_bus(conn) -> None:
         for packet in bus.instructions[before:]:
             if packet.instruction == dxl.SYNC_WRITE and dxl.unpack_u16(packet.params, 0) == GOAL_ADDRESS:
                 goal_times.append(now)
+        # Hardware keeps no history: the bus's records of what it heard and said, which grow
+        # every cycle and would make its collector's pauses grow, are dropped once looked at.
+        del bus.instructions[:]
+        bus.received.clear()
+        bus.sent.clear()
         return answer
 
     bus.receive = receive

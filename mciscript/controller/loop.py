@@ -30,6 +30,7 @@ kernel is killed too, the servos' own Bus Watchdog stops them (docs/serial.md).
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import select
@@ -405,6 +406,10 @@ def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> Non
     """The child after the fork: open the backend, run the loop, and end without returning into
     the parent's code (no atexit handlers, no flushing of the parent's buffers)."""
     code = 0
+    # Everything inherited from the parent (the interpreter, the models, a REPL's history) is
+    # set aside from the collector: a full collection would otherwise walk it all, a pause of
+    # milliseconds in the middle of the cycles, growing with whatever the parent held.
+    gc.freeze()
     try:
         # The parent decides: it stops the arm and then closes the loop. A hang-up (the terminal
         # closed) or a quit ends the parent at once; the loop, left alone, brakes the arm.
