@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -132,24 +133,39 @@ def holding_still(conn, port: str, profile: str, hold: float, folder: str) -> tu
     from /proc: (the loop's share of a core, its CPU per goal write, the interpreter's share)."""
     path = os.path.join(folder, "hold.mci")
     with open(path, "w") as f:
-        f.write(f"servoON\nwait {hold + 3}\n")
+        f.write(f"servoON\nwait {hold + 600}\n")  # ended by Ctrl-C once measured
     process = subprocess.Popen([sys.executable, "-m", "mciscript", "run", "--backend", "serial", "--robot", profile,
-                                "--port", port, path], stdout=subprocess.DEVNULL)
+                                "--port", port, path], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        time.sleep(2.0)  # started, servo on, waiting
-        loop = _children(process.pid)[0]
-        conn.send("times")
-        conn.recv()
+        loop = _wait_for_the_loop(process, conn)
         before = time.monotonic(), _cpu_seconds(loop), _cpu_seconds(process.pid)
         time.sleep(hold)
         after = time.monotonic(), _cpu_seconds(loop), _cpu_seconds(process.pid)
         conn.send("times")
         writes = len(conn.recv())
     finally:
+        process.send_signal(signal.SIGINT)
         process.wait()
     wall = after[0] - before[0]
     loop_cpu, interpreter_cpu = after[1] - before[1], after[2] - before[2]
     return loop_cpu / wall, loop_cpu / max(1, writes), interpreter_cpu / wall
+
+
+def _wait_for_the_loop(process: subprocess.Popen, conn) -> int:
+    """The loop's pid, once the servo is on and goals arrive (mci starts slowly on a loaded
+    machine); the times before are forgotten."""
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline and process.poll() is None:
+        children = _children(process.pid)
+        conn.send("times")
+        arrived = len(conn.recv())
+        if children and arrived > 10:
+            time.sleep(0.5)  # past servoON's own writes
+            conn.send("times")
+            conn.recv()
+            return children[0]
+        time.sleep(0.2)
+    raise SystemExit("mci run did not start holding the arm within 120 s")
 
 
 def _children(pid: int) -> list[int]:
