@@ -10,7 +10,7 @@ Jacobian, measured in the same run, interleaved with the solves (the machine is
 shared: the ratio of medians taken side by side is what counts). Then the round
 trip through the controller (tests/round_trip.py): the share of random
 configurations a taught pose brings the arm back to, within 0.1 degree.
-Usage: python bench/ik.py [TARGETS [ROUND_TRIPS]]
+Usage: python bench/ik.py [TARGETS [ROUND_TRIPS]]  (ROUND_TRIPS 0: no round trip)
 """
 
 from __future__ import annotations
@@ -106,6 +106,8 @@ def main() -> None:
     for name in PROFILES:
         for free in (False, True):
             run(name, count, free)
+    if trips == 0:
+        return
     print(f"Round trip (joints -> getFeedbackPosCartesian -> start -> movePTPCartesianAbs), {trips} configurations "
           f"(target: >= 99.5 % within 0.1 degree)")
     for name in PROFILES:
