@@ -260,6 +260,9 @@ class ClosedFormIk:
         self._zs = [a.z for a in self.axes]
         self._g3, self._k3f, self._e3f = tuple(self.g.tolist()), tuple(self._k3.tolist()), tuple(self._e3.tolist())
         self._wrist_a3 = tuple(self._wrist_a.tolist())
+        # The A, B of the branch signs whose vector is constant (panda: the shoulder, srs: the wrist).
+        self._panda_shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)[:2]
+        self._srs_wrist_terms = _coefficients(self.axes[4], self.R[5], self.axes[5], self._k7)[:2]
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -474,44 +477,40 @@ class ClosedFormIk:
                 solutions.append((row, signs))
         return solutions
 
-    def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
-        """The shoulder-to-wrist vector in J2's frame (srs)."""
-        R, t, ax = self.R, self.t, self.axes
-        return t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ ax[3].rot(q4) @ self.forearm)
-
-    def _rot_to(self, n: int, q) -> np.ndarray:
-        """The rotation of J(n)'s frame in the base frame for the first n joint angles."""
-        r = _EYE
-        for i in range(n):
-            r = r @ self.R[i] @ self.axes[i].rot(q[i])
-        return r
-
     # ---- the branch of a configuration ------------------------------------------------------------
 
     def signs(self, q) -> tuple[int, int, int]:
-        """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions."""
-        R, ax = self.R, self.axes
+        """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions; in
+        plain floats (it runs for every candidate and every feedback pose)."""
+        q = [float(v) for v in q]
         elbow = self._elbow_sign(q[3])
         if self.layout == "srs":
-            A, B, _ = _coefficients(ax[0], R[1], ax[1], self._shoulder_to_wrist(q[2], q[3]))
-            shoulder = _branch_sign(A, B, q[1])
-            A, B, _ = _coefficients(ax[4], R[5], ax[5], R[6] @ ax[6].a)
-            return shoulder, elbow, _branch_sign(A, B, q[5])
-        A, B, _ = _coefficients(ax[0], R[1], ax[1], R[2] @ ax[2].a)
-        shoulder = _branch_sign(A, B, q[1])
-        r6 = self._rot_to(6, q)
-        wrist = self._position_of(6, q)
-        s6 = r6.T @ (self.shoulder - wrist)
-        A, B, _ = _coefficients(ax[4], R[5], ax[5], s6)
-        return shoulder, elbow, _branch_sign(A, B, q[5])
+            v = self._srs_shoulder_to_wrist(q[2], q[3])
+            a, b, ab = self._srs_a, self._a3[1], self._srs_ab
+            shoulder = _branch_sign(_dot(a, v) - ab * _dot(b, v), _dot(a, _cross3(b, v)), q[1])
+            return shoulder, elbow, _branch_sign(*self._srs_wrist_terms, q[5])
+        shoulder = _branch_sign(*self._panda_shoulder_terms, q[1])
+        s6 = self._shoulder_from_j6(q)
+        a, b, ab = self._wrist_a3, self._a3[5], self._wrist_ab
+        return shoulder, elbow, _branch_sign(_dot(a, s6) - ab * _dot(b, s6), _dot(a, _cross3(b, s6)), q[5])
 
-    def _position_of(self, n: int, q) -> np.ndarray:
-        """The origin of J(n)'s frame in the base frame."""
-        r, p = _EYE, np.zeros(3)
-        for i in range(n):
-            p = p + r @ self.t[i]
-            r = r @ self.R[i] @ self.axes[i].rot(q[i])
-        return p
+    def _srs_shoulder_to_wrist(self, q3: float, q4: float) -> tuple:
+        """The shoulder-to-wrist vector in J2's frame (srs)."""
+        R, t, ax = self._R9, self._t3, self._a3
+        u = _mv(R[3], _mv(_rot9(ax[3], q4), self._forearm3))
+        v = _mv(R[2], _mv(_rot9(ax[2], q3), (t[3][0] + u[0], t[3][1] + u[1], t[3][2] + u[2])))
+        return (t[2][0] + v[0], t[2][1] + v[1], t[2][2] + v[2])
+
+    def _shoulder_from_j6(self, q) -> tuple:
+        """The shoulder point seen from J6's frame for the first six joint angles (panda)."""
+        R, t, ax = self._R9, self._t3, self._a3
+        r, p = None, (0.0, 0.0, 0.0)
+        for i in range(6):
+            step = _mv(r, t[i])
+            p = (p[0] + step[0], p[1] + step[1], p[2] + step[2])
+            r = _mm(_mm(r, R[i]), _rot9(ax[i], q[i]))
+        sh = self._s3f
+        return _mtv(r, (sh[0] - p[0], sh[1] - p[1], sh[2] - p[2]))
 
 
 def _branches(wanted):
