@@ -37,7 +37,8 @@ from mciscript.profile import IK_SOLVERS as SOLVERS
 
 _TOLERANCE = 1e-9  # m, rad: how far from the layout a placement may be
 SWEEP_SAMPLES = 181  # J7 angles over a turn (2 degrees apart) where J3's angle is looked at
-SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Marquardt polishes)
+SWEEP_REFINEMENTS = 12  # at most, regula falsi steps on each crossing (then Levenberg-Marquardt polishes if need be)
+ROOT_TOLERANCE = 1e-13  # rad: J3's distance from the held angle at which a crossing is taken as found
 CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
 EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
 NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
@@ -715,18 +716,25 @@ def _across_an_end(a: float, b: float, depth: int):
 
 
 def _regula_falsi(lo: np.ndarray, hi: np.ndarray):
-    """Narrow every bracket [lo, hi] of a sign change at once (Illinois)."""
+    """Narrow every bracket [lo, hi] of a sign change at once (Illinois: the end kept twice in
+    a row has its value halved, so the steps converge superlinearly, not by halves); a bracket
+    whose step lands within ROOT_TOLERANCE of zero shrinks to that point."""
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
     values, _, _ = yield _EVAL, np.concatenate((lo, hi))
     f_lo, f_hi = values[:len(lo)], values[len(lo):]
+    kept_lo = kept_hi = np.zeros(len(lo), dtype=bool)  # which end the last step kept
     for _ in range(SWEEP_REFINEMENTS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where(np.isfinite(mid) & (mid > lo) & (mid < hi), mid, (lo + hi) / 2)
         f_mid, _, _ = yield _EVAL, mid
+        done = np.abs(f_mid) < ROOT_TOLERANCE  # (False for NaN: a gap in the branch)
         f_mid = np.where(np.isnan(f_mid), 0.0, f_mid)
-        left = (f_mid <= 0.0) == (f_lo <= 0.0)
-        lo, f_lo, f_hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, f_hi / 2, f_hi)
-        hi, f_hi, f_lo = np.where(left, hi, mid), np.where(left, f_hi, f_mid), np.where(left, f_lo, f_lo / 2)
+        left = (f_mid <= 0.0) == (f_lo <= 0.0)  # the root is right of mid: lo moves, hi is kept
+        f_hi = np.where(left & kept_hi, f_hi / 2, f_hi)
+        f_lo = np.where(~left & kept_lo, f_lo / 2, f_lo)
+        lo, f_lo = np.where(left | done, mid, lo), np.where(left, f_mid, f_lo)
+        hi, f_hi = np.where(left & ~done, hi, mid), np.where(left, f_hi, f_mid)
+        kept_lo, kept_hi = ~left, left
         if float(np.max(hi - lo)) < 1e-10:
             break
     return lo, hi
