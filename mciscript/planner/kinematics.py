@@ -521,7 +521,6 @@ class ArmKinematics:
         err = pin.log6(data.oMf[fid].actInv(target)).vector
         cost = float(err @ err)
         damping = INITIAL_DAMPING
-        eye = _EYE6
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         checkpoint = cost
         for iteration in range(1, budget + 1):
@@ -529,12 +528,13 @@ class ArmKinematics:
                 if cost > STALL_RATIO * checkpoint:
                     break
                 checkpoint = cost
-            e_pos, e_rot = err[:3], err[3:]
-            if float(e_pos @ e_pos) < position_tolerance and float(e_rot @ e_rot) < rotation_tolerance:
+            e = err.tolist()  # (plain floats: numpy's overhead on two 3-vectors was most of the check)
+            if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < position_tolerance
+                    and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 return q, 0.0, 0.0
             J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
             J = np.asfortranarray(J) if every else J[:, cols]  # (column-major, as the columns picked are: the same sums)
-            dq = J.T @ LLT(J @ J.T + damping * eye).solve(err)
+            dq = J.T @ LLT(_damped(J, damping)).solve(err)
             qc = q if every else q[cols]
             values = qc.tolist()
             if any(v <= lo for v, lo in zip(values, at_lower)) or any(v >= hi for v, hi in zip(values, at_upper)):
@@ -544,7 +544,7 @@ class ArmKinematics:
                         break
                     Jb = J.copy()
                     Jb[:, blocked] = 0.0
-                    dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
+                    dq = Jb.T @ LLT(_damped(Jb, damping)).solve(err)
             norm2 = float(dq @ dq)
             if norm2 > MAX_STEP * MAX_STEP:
                 dq *= MAX_STEP / math.sqrt(norm2)
@@ -567,7 +567,12 @@ class ArmKinematics:
         return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
 
 
-_EYE6 = np.eye(6)
+def _damped(J: np.ndarray, damping: float) -> np.ndarray:
+    """J Jᵀ + damping I (the damping added on the diagonal in place: the same sums as adding
+    damping times the identity, one array operation fewer)."""
+    A = J @ J.T
+    A.flat[::7] += damping
+    return A
 
 
 def _into_limits(q: list, lower, upper) -> list | None:
