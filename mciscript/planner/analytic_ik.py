@@ -635,7 +635,7 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
                     continue
                 parts.append(len(children))
                 children.append(_bracket_or_closer(xs[i], xs[i + 1], depth))
-            elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
+            elif (steep or max(abs(a), abs(b)) < NEAR and _dips(fs, ss, i)) and depth < CLOSER_LOOKS:
                 parts.append(len(children))
                 children.append(_closer(xs[i], xs[i + 1], depth))
         elif ss[i] != ss[i + 1] and depth < CLOSER_LOOKS + 2:
@@ -646,6 +646,19 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     for part in parts:
         found += results[part] if isinstance(part, int) else part
     return found
+
+
+def _dips(f: list, steps: list, i: int) -> bool:
+    """Whether f, on the same side of zero at samples i and i + 1, may touch zero between them:
+    two roots between two samples make f turn back inside the interval, so along the samples
+    |f| comes down into it and goes up out of it, on the same side (a neighbour beyond the
+    ends or without a value does not rule it out). A stretch that only nears a crossing next
+    to it does not dip."""
+    def no_lower(j: int, k: int) -> bool:  # the neighbour j of sample k
+        if j < 0 or j >= len(f) or steps[j] != 3:
+            return True
+        return (f[j] <= 0.0) == (f[k] <= 0.0) and abs(f[j]) >= abs(f[k])
+    return no_lower(i - 1, i) and no_lower(i + 2, i + 1)
 
 
 def _worth_a_look(f: np.ndarray, steps: np.ndarray, depth: int) -> list:
