@@ -393,17 +393,19 @@ class ClosedFormIk:
         A6 = s6 @ a - ab * bk
         B6 = _cross_rows(b, s6) @ a
         q6 = np.arctan2(B6, A6) + wrist_sign * _arccos_or_nan((m @ ax[4].a - ab * bk) / np.hypot(A6, B6))
-        p = ((R[5] @ _rot_z(q6, ax[5].z)) @ s6[:, :, None])[:, :, 0]
+        r56 = R[5] @ _rot_z(q6, ax[5].z)
+        p = (r56 @ s6[:, :, None])[:, :, 0]
         q5 = _angles_about_z(p, m, ax[4].z)
-        chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ R[5] @ _rot_z(q6, ax[5].z)
+        chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ r56
         M = R[0].T @ r6 @ chain.transpose(0, 2, 1)
         # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · k3 = M a3
         A2, B2, D2 = self._shoulder_terms
         target = M @ ax[2].a
         q2 = math.atan2(B2, A2) + shoulder_sign * _arccos_or_nan((target @ ax[0].a - D2) / math.hypot(A2, B2))
-        p = (R[1] @ _rot_z(q2, ax[1].z)) @ self._k3
+        r12 = R[1] @ _rot_z(q2, ax[1].z)
+        p = r12 @ self._k3
         q1 = _angles_about_z(p, target, ax[0].z)
-        upto3 = _rot_z(q1, ax[0].z) @ R[1] @ _rot_z(q2, ax[1].z) @ R[2]
+        upto3 = _rot_z(q1, ax[0].z) @ r12 @ R[2]
         e3 = (upto3.transpose(0, 2, 1) @ (M @ self._e3)[:, :, None])[:, :, 0]
         e0, e1 = float(self._e3[0]), float(self._e3[1])  # (the angle from the constant e3 to each row's)
         q3 = ax[2].z * np.arctan2(e0 * e3[:, 1] - e1 * e3[:, 0], e0 * e3[:, 0] + e1 * e3[:, 1])
@@ -603,8 +605,8 @@ def _branch_search(sweep: np.ndarray, q3: float):
     brackets = yield from _crossings(sweep, f, steps, 0)
     if not brackets:
         return []
-    lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
-    lo, hi = yield from _regula_falsi(lo, hi)
+    lo, hi, f_lo, f_hi = (np.array(column) for column in zip(*brackets))
+    lo, hi = yield from _regula_falsi(lo, hi, f_lo, f_hi)
     _, _, found = yield _EVAL, (lo + hi) / 2
     found = found[~np.isnan(found).any(axis=1)]
     for row in found:
@@ -631,10 +633,10 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
             steep = abs(a - b) >= math.pi / 2
             if (a <= 0.0) != (b <= 0.0) and not steep:
                 if depth >= CLOSER_LOOKS:
-                    parts.append([(xs[i], xs[i + 1])])
+                    parts.append([(xs[i], xs[i + 1], a, b)])
                     continue
                 parts.append(len(children))
-                children.append(_bracket_or_closer(xs[i], xs[i + 1], depth))
+                children.append(_bracket_or_closer(xs[i], xs[i + 1], a, b, depth))
             elif (steep or max(abs(a), abs(b)) < NEAR and _dips(fs, ss, i)) and depth < CLOSER_LOOKS:
                 parts.append(len(children))
                 children.append(_closer(xs[i], xs[i + 1], depth))
@@ -689,12 +691,17 @@ def _linspace(a: float, b: float, n: int) -> np.ndarray:
     return y
 
 
-def _bracket_or_closer(a: float, b: float, depth: int):
+def _bracket_or_closer(a: float, b: float, f_a: float, f_b: float, depth: int):
+    """A crossing between a and b: the eighths of it where the sign changes (brackets for the
+    regula falsi, with the values at their ends), or closer looks where the branch has a gap."""
     inner = _linspace(a, b, 9)
     values, inner_steps, _ = yield _EVAL, inner
     if (inner_steps < 3).any():  # a gap in the branch: two ends inside
         return (yield from _crossings(inner, values, inner_steps, depth + 1))
-    return [(a, b)]
+    xs, fs = inner.tolist(), values.tolist()
+    found = [(xs[k], xs[k + 1], fs[k], fs[k + 1]) for k in range(8)
+             if (fs[k] <= 0.0) != (fs[k + 1] <= 0.0) and abs(fs[k] - fs[k + 1]) < math.pi / 2]
+    return found or [(a, b, f_a, f_b)]
 
 
 def _closer(a: float, b: float, depth: int):
@@ -728,13 +735,13 @@ def _across_an_end(a: float, b: float, depth: int):
     return found[0] + found[1]
 
 
-def _regula_falsi(lo: np.ndarray, hi: np.ndarray):
-    """Narrow every bracket [lo, hi] of a sign change at once (Illinois: the end kept twice in
-    a row has its value halved, so the steps converge superlinearly, not by halves); a bracket
-    whose step lands within ROOT_TOLERANCE of zero shrinks to that point."""
-    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-    values, _, _ = yield _EVAL, np.concatenate((lo, hi))
-    f_lo, f_hi = values[:len(lo)], values[len(lo):]
+def _regula_falsi(lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, f_hi: np.ndarray):
+    """Narrow every bracket [lo, hi] of a sign change at once, f_lo and f_hi the values at its
+    ends (Illinois: the end kept twice in a row has its value halved, so the steps converge
+    superlinearly, not by halves); a bracket whose step lands within ROOT_TOLERANCE of zero
+    shrinks to that point."""
+    swap = lo > hi  # (the samples beyond a branch's end run either way)
+    lo, hi, f_lo, f_hi = np.where(swap, hi, lo), np.where(swap, lo, hi), np.where(swap, f_hi, f_lo), np.where(swap, f_lo, f_hi)
     kept_lo = kept_hi = np.zeros(len(lo), dtype=bool)  # which end the last step kept
     for _ in range(SWEEP_REFINEMENTS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
