@@ -720,7 +720,7 @@ def _across_an_end(a: float, b: float, depth: int):
         _, point_steps, _ = yield _EVAL, points
         last = int(np.argmax(point_steps != point_steps[0])) - 1
         inside, outside = points[last], points[last + 1]
-    _, (steps_in, steps_out), _ = yield _EVAL, np.array([inside, outside])
+        steps_in, steps_out = point_steps[last], point_steps[last + 1]
     if steps_out > steps_in:
         near, far = outside, b
     else:
