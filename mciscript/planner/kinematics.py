@@ -355,8 +355,9 @@ class ArmKinematics:
         nearest = None
         if self.closed_form.sweeps:  # slow: first the solution nearest the start
             q, _, _ = self._solve_from(start, target, held, START_ITERATIONS)
-            if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
-                if wanted.nearest or self.struct_flag(self._joints(q)) == wanted.preferred:
+            flag = None if q is None else self.struct_flag(self._joints(q))
+            if flag is not None and wanted.fits(flag):
+                if wanted.nearest or flag == wanted.preferred:
                     return q
                 nearest = q
         found = self._solve_closed_form(target, held, start, exact)
