@@ -81,6 +81,7 @@ class StructFlagBit:
     wrist_frame: str = ""
     branch: str = ""
     turn: bool = False  # a turn bit (joint below 0): it names no branch, so structFlag 0 only prefers it
+    whole_turn: bool = False  # a turn bit set when the joint is more than half a turn from its start value
 
 
 @dataclass(frozen=True)
@@ -447,6 +448,9 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...], ik_solver: str
         elif t.has("turn"):
             joint = t.whole("turn", 1, len(joints)) - 1
             bits.append(StructFlagBit(bit, name, joint=joint, below=0.0, turn=True))
+        elif t.has("whole_turn"):
+            joint = t.whole("whole_turn", 1, len(joints)) - 1
+            bits.append(StructFlagBit(bit, name, joint=joint, turn=True, whole_turn=True))
         elif t.has("branch"):
             branch = t.text("branch")
             if branch not in (*IK_BRANCHES, JACOBIAN_BRANCH):

@@ -64,7 +64,10 @@ def test_fk_ik_fk_round_trip(name):
         r1, r2 = reached.carPos.rotation, target.carPos.rotation
         trace = sum(r1[k][i] * r2[k][i] for i in range(3) for k in range(3))
         assert math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1) / 2)))) < 0.01
-        assert reached.structFlag == target.structFlag
+        if target.structFlag:
+            assert reached.structFlag == target.structFlag
+        else:  # the start's branch, nearest the start: a turn bit comes out as the nearest turn has it
+            assert reached.structFlag & ~kin.label_mask == 0
         if kin.redundant is not None:
             assert abs(result.joints[kin.redundant] - q[kin.redundant]) < 1e-6
 

@@ -253,6 +253,7 @@ def test_missing_key_is_named(tmp_path, old, key):
         ("[defaults]", "[planner]\ncollision_margin = -1\n\n[defaults]", "key 'planner.collision_margin' must be 0..100 mm, got -1"),
         ("[defaults]", "[planner]\ncollision_margin = 500\n\n[defaults]", "key 'planner.collision_margin' must be 0..100 mm, got 500"),
         ("[defaults]", "[planner]\ncollision_margin = '5'\n\n[defaults]", "key 'planner.collision_margin' must be a finite number"),
+        ("turn = 5", "whole_turn = 8", "key 'whole_turn' in [[struct_flag]] entry 6 must be a whole number 1..7, got 8"),
     ],
 )
 def test_invalid_value_is_named(tmp_path, old, new, expected):

@@ -63,6 +63,11 @@ def urdf_path(profile: RobotProfile) -> str:
     return path
 
 
+# A whole-turn bit is set past half a turn from the start value, and a little more: exactly half
+# a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
+# IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
+HALF_TURN = 180.0 + 0.01  # degrees
+
 class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
 
@@ -161,6 +166,12 @@ class ArmKinematics:
         # of the closed form that holds J7).
         sweeps = self.closed_form is not None and self.closed_form.sweeps
         self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or (sweeps and b.branch in BRANCHES))
+        # Turn bits of joints that can turn a full turn more within their limits: there the same
+        # pose has a solution a turn away, which only the turn bit tells apart.
+        self._whole_turns = tuple(
+            (b, 1 << b.bit, int(self.index[b.joint]), self.lower[b.joint], self.upper[b.joint])
+            for b in self.struct_bits if b.turn and self.upper[b.joint] - self.lower[b.joint] > 2 * math.pi
+        )
 
     def _closed_form(self) -> ClosedFormIk | None:
         if not self.profile.ik_solver:
@@ -275,6 +286,8 @@ class ArmKinematics:
             p = self.data.oMf[self._wrist_frames[bit.wrist_frame]].translation
             heading = math.radians(joints_deg[0])
             return float(p[0] * math.cos(heading) + p[1] * math.sin(heading)) < 0.0
+        if bit.whole_turn:
+            return abs(joints_deg[bit.joint] - self.profile.start[bit.joint]) > HALF_TURN
         return joints_deg[bit.joint] < bit.below
 
     def manipulability(self, joints_deg) -> float:
@@ -330,13 +343,43 @@ class ArmKinematics:
         if self.closed_form is not None:
             found = self._solve_with_closed_form(flange_target, held, start, wanted)
             if found is not None:
-                return IkResult(self._joints(found), 0.0, 0.0)
+                return IkResult(self._joints(self._on_the_turns(found, wanted, start)), 0.0, 0.0)
             # No solution: the numerical search below says how near it gets (and catches a root
             # the closed form lost to rounding at the edge of the reach).
         q, best, reason = self._search(start, flange_target, held, wanted, SEED_TRIES)
         if q is not None:
-            return IkResult(self._joints(q), 0.0, 0.0)
+            return IkResult(self._joints(self._on_the_turns(q, wanted, start)), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _on_the_turns(self, q: np.ndarray, wanted: _Wanted | None, start: np.ndarray) -> np.ndarray:
+        """q, with each joint that has a turn bit and room for a whole turn more moved by that turn
+        where the flag asks for the other turn (structFlag 0, or no bits: where that is nearer
+        the start). The pose is the same; the search may have ended on either turn."""
+        for bit, mask, i, lower, upper in self._whole_turns:
+            here = float(q[i])
+            other = here - 2 * math.pi if here >= start[i] else here + 2 * math.pi
+            if not lower <= other <= upper:
+                other = here + 2 * math.pi if here >= start[i] else here - 2 * math.pi
+                if not lower <= other <= upper:
+                    continue
+            # the flag asks for the other turn's bit, and the other turn has it
+            want = wanted is not None and bool(wanted.preferred & mask)
+            asked = wanted is not None and self._turn_bit(bit, here) != want and self._turn_bit(bit, other) == want
+            if wanted is None or wanted.nearest:
+                nearer = abs(here - start[i]) - abs(other - start[i])
+                better = nearer > 1e-12 or (abs(nearer) <= 1e-12 and asked)  # a tie: the start's turn
+            else:
+                better = asked
+            if better:
+                q = q.copy()
+                q[i] = other
+        return q
+
+    def _turn_bit(self, bit: StructFlagBit, angle: float) -> bool:
+        """Whether a turn bit is set for its joint at angle (radians)."""
+        if bit.whole_turn:
+            return abs(math.degrees(angle) - self.profile.start[bit.joint]) > HALF_TURN
+        return angle < 0.0
 
     def _flange_target(self, pose: HgMatrix, base: HgMatrix, tool: HgMatrix) -> pin.SE3:
         """The flange pose (Pinocchio's units, the arm's base frame) that puts the control point
