@@ -90,6 +90,9 @@ class CollisionModel:
         self.pairs = pairs
         self.data = self.model.createData()
         self.geometry_data = self.geometry.createData()
+        # The pairs' results, each held once: a lookup by index in geometry_data costs as much as a
+        # distance query (the elements are references, updated by every computeDistances).
+        self._results = list(self.geometry_data.distanceResults)
         # Per pair and joint: metres a point of the pair can move, relative to the other, per radian.
         # A joint up the chain of both moves them together: it does not change their distance.
         radius = self._reach_bounds()
@@ -168,7 +171,7 @@ class CollisionModel:
     def distances(self, joints_deg) -> np.ndarray:
         """The distance of every pair (m; negative: they overlap) at one configuration."""
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self._q(joints_deg))
-        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+        return np.array([r.min_distance for r in self._results])
 
     def check_path(self, path) -> Collision | None:
         """The first configuration of a path (planner/paths.py) that comes too close, or None."""
@@ -199,7 +202,7 @@ class CollisionModel:
     def _walk(self, joints, positions, travel, d, limit, active) -> Collision | None:
         segment, f = 0, 0.0
         d = d.copy()
-        results = self.geometry_data.distanceResults
+        results = self._results
         last = len(positions) - 1
         for _ in range(MAX_CHECKS):
             segment, f = _advance(travel, segment, f, np.maximum(d - limit, RESOLUTION))
@@ -218,7 +221,7 @@ class CollisionModel:
 
     def _distances_at(self, joints: np.ndarray, segment: int, f: float) -> np.ndarray:
         self._place(joints, segment, f)
-        return np.fromiter((r.min_distance for r in self.geometry_data.distanceResults), float, len(self.pairs))
+        return np.fromiter((r.min_distance for r in self._results), float, len(self.pairs))
 
     def _place(self, joints: np.ndarray, segment: int, f: float) -> None:
         """The distances of the active pairs at a point of the path, into geometry_data."""
