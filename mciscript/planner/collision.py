@@ -15,9 +15,12 @@ the distance of every pair is computed, and the next configuration is as far
 along as the pair nearest its limit allows, from a bound of how far any point
 of a link can move for a given turn of the joints. So no contact between two
 checked configurations is missed, and a path far from everything costs a few
-queries. The safety margin (profile `planner.collision_margin`) is the
-closest two checked things may come; a pair that is already closer at the
-start of a motion (the arm stopped near the floor) may move apart, not closer.
+queries. A PTP move's path, one straight line in joint space, is walked by
+the same steps in plain floats (numpy's overhead on a few dozen pairs was most
+of the pre-flight's time). The safety margin (profile
+`planner.collision_margin`) is the closest two checked things may come; a pair
+that is already closer at the start of a motion (the arm stopped near the
+floor) may move apart, not closer.
 
 Boxes that are not fixed are objects to pick: the gripper may touch them and
 they move, so they are not part of the pre-flight (the simulator's alarms
@@ -98,6 +101,9 @@ class CollisionModel:
         radius = self._reach_bounds()
         chains = [self._chain(obj.parentJoint) for obj in self.geometry.geometryObjects]
         self._reach = np.array([(radius[a] + radius[b]) * ~(chains[a] & chains[b]) for a, b in pairs])
+        self._joint_reach = self._reach[:, self.index].T  # (joint, pair): per radian of each arm joint
+        self._all_pairs = range(len(pairs))
+        self._active = set(self._all_pairs)  # the pairs computeDistances computes: all, between checks
 
     # ---- building ---------------------------------------------------------------------------
 
@@ -177,11 +183,13 @@ class CollisionModel:
         """The first configuration of a path (planner/paths.py) that comes too close, or None."""
         if not self.pairs:  # a URDF without collision elements
             return None
+        if getattr(path, "samples", None) is None:  # a JointPath: one straight line
+            return self._check_line(path.start, path.end)
         knots = _knots(path)
         positions = np.array([s for s, _ in knots])
         joints = np.radians(np.array([q for _, q in knots]))
         # travel[k, p]: how far pair p can have moved towards each other from the start to knot k (m).
-        steps = np.abs(np.diff(joints, axis=0)) @ self._reach[:, self.index].T
+        steps = np.abs(np.diff(joints, axis=0)) @ self._joint_reach
         travel = np.vstack([np.zeros(len(self.pairs)), np.cumsum(steps, axis=0)])
         segment, f = 0, 0.0  # where along the path: a fraction f of the segment from knot `segment`
         d = self._distances_at(joints, segment, f)
@@ -223,6 +231,70 @@ class CollisionModel:
         self._place(joints, segment, f)
         return np.fromiter((r.min_distance for r in self._results), float, len(self.pairs))
 
+    # ---- one straight line in joint space (a PTP move) ---------------------------------------
+
+    def _check_line(self, start, end) -> Collision | None:
+        """check_path for the straight joint-space line from start to end (degrees): the general
+        walk's start, broad phase and steps for its two knots, the steps in plain floats
+        (_walk_line), so the same result at the same configurations."""
+        joints = np.radians(np.array([start, end]))
+        travel = (np.abs(np.diff(joints, axis=0)) @ self._joint_reach)[0]
+        d = self._distances_at(joints, 0, 0.0)
+        limit = np.minimum(self.margin, d - START_TOLERANCE)
+        active = np.flatnonzero(d - travel <= limit + RESOLUTION).tolist()
+        if not active:  # every pair is clear by the broad phase: the walk's one step finds nothing
+            return None
+        line = _Line(*joints.tolist(), travel.tolist(), d.tolist(), limit.tolist(), active)
+        try:
+            return self._walk_line(line)
+        finally:
+            self._compute_only(self._all_pairs)
+
+    def _walk_line(self, line: _Line) -> Collision | None:
+        """_walk and _advance on one segment, over the pairs the broad phase left: every step and
+        comparison in the same arithmetic on the same numbers (a pair cleared by the broad phase
+        never limits a step nor comes close, so it is left out of both)."""
+        self._compute_only(line.active)
+        d, limit, travel, active = list(line.d), line.limit, line.travel, line.active
+        results = self._results
+        f = 0.0
+        for _ in range(MAX_CHECKS):
+            following = _advance_line(f, travel, d, limit, active)
+            at_end = following is None
+            if at_end:
+                self._place_rad(line.end)
+            else:
+                f = following
+                self._place_rad(line.at(f))
+            for p in active:
+                d[p] = results[p].min_distance
+            for p in active:  # in pair order: the first one too close is the one named
+                if d[p] < limit[p]:
+                    a, b = self.pairs[p]
+                    return Collision(1.0 if at_end else f, self.names[a], self.names[b], d[p] * 1000.0, self.margin * 1000.0)
+            if at_end:
+                return None
+        raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
+
+    def _compute_only(self, pairs) -> None:
+        """Let computeDistances compute these pairs only (activating and deactivating as few as
+        needed)."""
+        wanted = set(pairs)
+        data = self.geometry_data
+        for p in self._active - wanted:
+            data.deactivateCollisionPair(p)
+        for p in wanted - self._active:
+            data.activateCollisionPair(p)
+        self._active = wanted
+
+    def _place_rad(self, joints_rad: list[float]) -> None:
+        """The distances of the pairs computed, at a configuration (radians, profile order)."""
+        q = np.zeros(self.model.nq)
+        q[self.index] = joints_rad
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+
+    # ---- any path -------------------------------------------------------------------------------
+
     def _place(self, joints: np.ndarray, segment: int, f: float) -> None:
         """The distances of the active pairs at a point of the path, into geometry_data."""
         q = np.zeros(self.model.nq)
@@ -231,6 +303,40 @@ class CollisionModel:
         else:
             q[self.index] = joints[segment] + f * (joints[segment + 1] - joints[segment])
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+
+
+@dataclass(frozen=True)
+class _Line:
+    """A straight line in joint space being checked: its ends (radians), and per pair the travel
+    bound over the whole line, the distance at the start and the limit (m); the pairs the broad
+    phase left."""
+
+    start: list[float]
+    end: list[float]
+    travel: list[float]
+    d: list[float]
+    limit: list[float]
+    active: list[int]
+
+    def at(self, f: float) -> list[float]:
+        """The joints a fraction f along (as the general walk's _place computes them)."""
+        return [a + f * (b - a) for a, b in zip(self.start, self.end)]
+
+
+def _advance_line(f: float, travel: list[float], d: list[float], limit: list[float], active: list[int]) -> float | None:
+    """_advance on a path of one segment, from the fraction f: the next fraction, or None when
+    the end is within every pair's budget. (The travel to f is f * travel exactly, as _advance's
+    0 + f * (travel - 0).)"""
+    fraction = math.inf
+    for p in active:
+        total = travel[p]
+        here = f * total
+        reach = here + max(d[p] - limit[p], RESOLUTION)
+        if total > reach:
+            step = (reach - here) / (total - here)
+            if step < fraction:
+                fraction = step
+    return None if fraction == math.inf else f + fraction * (1.0 - f)
 
 
 def _advance(travel: np.ndarray, segment: int, f: float, budget: np.ndarray) -> tuple[int, float]:
