@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mciscript.backends.scene import Box
-from mciscript.planner.collision import CollisionModel
+from mciscript.planner.collision import Collision, CollisionModel
 from mciscript.planner.paths import JointPath, SampledPath
 from mciscript.profile import load_profile
 
@@ -54,11 +54,43 @@ def moves(profile, seed: int):
         yield from random_moves(profile, 25, rng, spread)
 
 
-def test_a_joint_move_is_checked_as_the_general_walk_checks_it(scene):
+def test_a_joint_move_is_walked_as_the_general_walk_walks_it(scene):
+    """The line's own walk (the proof switched off): bitwise what the general walk gives."""
     profile, model, reference = scene
-    refused = 0
-    for a, b in moves(profile, 11):
-        line = outcome(model, JointPath(a, b))
-        assert line == outcome(reference, SampledPath((a, b))), (a, b)
-        refused += line is not None
+    model._line_clear = lambda line, travel: False
+    try:
+        refused = 0
+        for a, b in moves(profile, 11):
+            line = outcome(model, JointPath(a, b))
+            assert line == outcome(reference, SampledPath((a, b))), (a, b)
+            refused += line is not None
+    finally:
+        del model._line_clear
     assert 5 <= refused <= 95  # both kinds are compared
+
+
+def test_the_proof_that_a_joint_move_is_clear_changes_no_refusal(scene):
+    """With the proof, the same moves are accepted and refused, and a refusal names the same
+    pair at the same place; the proof clears many moves without the walk. (A move the proof
+    clears is not walked, so the pairs' warm starts differ afterwards: the distances and places
+    may differ, in digits far below those a message shows.)"""
+    profile, model, reference = scene
+    proofs = []
+    prove = model._line_clear
+    model._line_clear = lambda line, travel: proofs.append(prove(line, travel)) or proofs[-1]
+    try:
+        refused = 0
+        for a, b in moves(profile, 12):
+            mine, theirs = outcome(model, JointPath(a, b)), outcome(reference, SampledPath((a, b)))
+            if isinstance(theirs, Collision):
+                assert isinstance(mine, Collision), (a, b)
+                assert (mine.first, mine.second, mine.margin) == (theirs.first, theirs.second, theirs.margin)
+                assert mine.s == pytest.approx(theirs.s, abs=1e-7)
+                assert mine.distance == pytest.approx(theirs.distance, abs=1e-5)
+                refused += 1
+            else:
+                assert mine == theirs, (a, b)
+    finally:
+        del model._line_clear
+    assert 5 <= refused <= 95
+    assert sum(proofs) >= 10  # and the proof clears moves

@@ -15,12 +15,19 @@ the distance of every pair is computed, and the next configuration is as far
 along as the pair nearest its limit allows, from a bound of how far any point
 of a link can move for a given turn of the joints. So no contact between two
 checked configurations is missed, and a path far from everything costs a few
-queries. A PTP move's path, one straight line in joint space, is walked by
-the same steps in plain floats (numpy's overhead on a few dozen pairs was most
-of the pre-flight's time). The safety margin (profile
-`planner.collision_margin`) is the closest two checked things may come; a pair
-that is already closer at the start of a motion (the arm stopped near the
-floor) may move apart, not closer.
+queries. The safety margin (profile `planner.collision_margin`) is the
+closest two checked things may come; a pair that is already closer at the
+start of a motion (the arm stopped near the floor) may move apart, not closer.
+
+A PTP move's path, one straight line in joint space, is first given a cheaper
+proof: from the distances at its start and its end (and, for the pairs that
+need it, at its middle, quarters and eighths) and the bound on how far each
+pair can approach along the line, every pair is shown to stay clear of its
+limit all the way (for the pairs with the floor, the bound leaves out a first
+joint that turns about a vertical axis: it moves nothing up or down). A line
+the proof does not clear is walked by the steps of any path, in plain floats
+(numpy's overhead on a few dozen pairs was most of the pre-flight's time): a
+refusal is the walk's, the same configuration, pair and distance.
 
 Boxes that are not fixed are objects to pick: the gripper may touch them and
 they move, so they are not part of the pre-flight (the simulator's alarms
@@ -38,6 +45,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from mciscript.planner.batch_fk import revolute_axis
 from mciscript.planner.kinematics import ModelError, urdf_path
 from mciscript.profile import RobotProfile
 from mciscript.quiet import quiet
@@ -47,9 +55,20 @@ from mciscript.quiet import quiet
 RESOLUTION = 1e-3  # m
 # A pair closer than the margin at the start may not come closer than this much below where it was.
 START_TOLERANCE = 1e-4  # m
+# The proof that a PTP move is clear (CollisionModel._line_clear) counts each distance it computes
+# as this much shorter than it is: coal's GJK stops within a relative 1e-6 of the true distance,
+# a few micrometres at an arm's few metres.
+PROOF_SLACK = 1e-4  # m
+PROOF_HALVINGS = 3  # the proof looks at the move's end, then its middle, quarters and eighths
+# A line the walk would start across in steps shorter than half the proof's finest piece (of the
+# line's length) is left to the walk: some pair is too close for its travel for the proof to
+# clear it.
+PROOF_MIN_STEP = 2.0 ** -(PROOF_HALVINGS + 1)
 FINGER_OPENINGS = 5  # samples of the gripper's travel, for the hull of a revolute finger's sweep
 CYLINDER_SIDES = 24  # a cylinder's points, for a finger's hull (circumscribed: never smaller)
 MAX_CHECKS = 20000  # configurations per path; a path that needs more is refused as too long to check
+# A line whose travel bound is longer than this may need MAX_CHECKS steps: not for the proof.
+PROOF_MAX_TRAVEL = MAX_CHECKS * RESOLUTION / 2  # m
 
 
 @dataclass(frozen=True)
@@ -93,17 +112,18 @@ class CollisionModel:
         self.pairs = pairs
         self.data = self.model.createData()
         self.geometry_data = self.geometry.createData()
-        # The pairs' results, each held once: a lookup by index in geometry_data costs as much as a
-        # distance query (the elements are references, updated by every computeDistances).
-        self._results = list(self.geometry_data.distanceResults)
+        self._walk_queries = _Queries(self.geometry_data)
+        self._results = self._walk_queries.results
+        # The proof's queries go to data of their own: coal warm-starts a pair's query from its
+        # last one, so a walk that follows a proof that failed computes what it would without it.
+        self._proof_queries = _Queries(self.geometry.createData())
         # Per pair and joint: metres a point of the pair can move, relative to the other, per radian.
         # A joint up the chain of both moves them together: it does not change their distance.
         radius = self._reach_bounds()
         chains = [self._chain(obj.parentJoint) for obj in self.geometry.geometryObjects]
         self._reach = np.array([(radius[a] + radius[b]) * ~(chains[a] & chains[b]) for a, b in pairs])
         self._joint_reach = self._reach[:, self.index].T  # (joint, pair): per radian of each arm joint
-        self._all_pairs = range(len(pairs))
-        self._active = set(self._all_pairs)  # the pairs computeDistances computes: all, between checks
+        self._proof_reach = self._floor_turns_left_out(self._joint_reach, [b == floor for _, b in pairs], arm)
 
     # ---- building ---------------------------------------------------------------------------
 
@@ -138,6 +158,22 @@ class CollisionModel:
             obj = geometry.geometryObjects[n]
             points.append(_points(obj.geometry) @ obj.placement.rotation.T + obj.placement.translation)
         return np.vstack(points)
+
+    def _floor_turns_left_out(self, reach: np.ndarray, with_floor: list[bool], arm: list[str]) -> np.ndarray:
+        """The reach without, for the pairs with the floor, the joints that turn about a fixed
+        vertical axis (a first joint standing on the floor): such a turn keeps every point at its
+        height, so it cannot bring anything nearer the floor. (For the proof only: the walk's
+        steps stay those of the reach it always had.)"""
+        reach = reach.copy()
+        data = self.model.createData()
+        for k, name in enumerate(arm):
+            joint = self.model.getJointId(name)
+            axis = revolute_axis(self.model, data, joint)
+            if self.model.parents[joint] == 0 and axis is not None:
+                vertical = self.model.jointPlacements[joint].rotation @ axis
+                if abs(abs(vertical[2]) - 1.0) < 1e-12:
+                    reach[k, with_floor] = 0.0
+        return reach
 
     def _chain(self, joint: int) -> np.ndarray:
         """Per q index: is that joint this one or up the chain from it?"""
@@ -235,63 +271,117 @@ class CollisionModel:
 
     def _check_line(self, start, end) -> Collision | None:
         """check_path for the straight joint-space line from start to end (degrees): the general
-        walk's start, broad phase and steps for its two knots, the steps in plain floats
-        (_walk_line), so the same result at the same configurations."""
-        joints = np.radians(np.array([start, end]))
-        travel = (np.abs(np.diff(joints, axis=0)) @ self._joint_reach)[0]
-        d = self._distances_at(joints, 0, 0.0)
-        limit = np.minimum(self.margin, d - START_TOLERANCE)
+        walk's start and broad phase for its two knots; then the line proven clear (_line_clear),
+        or walked as the general walk would, in plain floats (_walk_line)."""
+        j0, j1 = [math.radians(v) for v in start], [math.radians(v) for v in end]  # as np.radians
+        turns = np.array([[abs(b - a) for a, b in zip(j0, j1)]])  # as np.abs(np.diff(...)): the same matmul
+        travel = (turns @ self._joint_reach)[0]
+        self._place_rad(self._walk_queries, [a + 0.0 * (b - a) for a, b in zip(j0, j1)])  # as _distances_at(0, 0.0)
+        d = np.array([r.min_distance for r in self._results])
+        limit = np.minimum(self.margin, d - START_TOLERANCE)  # the general walk's broad phase
         active = np.flatnonzero(d - travel <= limit + RESOLUTION).tolist()
         if not active:  # every pair is clear by the broad phase: the walk's one step finds nothing
             return None
-        line = _Line(*joints.tolist(), travel.tolist(), d.tolist(), limit.tolist(), active)
+        line = _Line(j0, j1, travel.tolist(), d.tolist(), limit.tolist(), active)
+        if self._line_clear(line, (turns @ self._proof_reach)[0].tolist()):
+            return None
         try:
             return self._walk_line(line)
         finally:
-            self._compute_only(self._all_pairs)
+            self._walk_queries.compute_only(range(len(self.pairs)))  # as the general walk expects
 
     def _walk_line(self, line: _Line) -> Collision | None:
         """_walk and _advance on one segment, over the pairs the broad phase left: every step and
         comparison in the same arithmetic on the same numbers (a pair cleared by the broad phase
         never limits a step nor comes close, so it is left out of both)."""
-        self._compute_only(line.active)
-        d, limit, travel, active = list(line.d), line.limit, line.travel, line.active
-        results = self._results
-        f = 0.0
+        queries = self._walk_queries
+        queries.compute_only(line.active)
+        watched = [(p, queries.results[p], line.travel[p], line.limit[p]) for p in line.active]
+        f, following = 0.0, _advance_line(0.0, line.travel, line.d, line.limit, line.active)
         for _ in range(MAX_CHECKS):
-            following = _advance_line(f, travel, d, limit, active)
             at_end = following is None
             if at_end:
-                self._place_rad(line.end)
+                self._place_rad(queries, line.end)
             else:
                 f = following
-                self._place_rad(line.at(f))
-            for p in active:
-                d[p] = results[p].min_distance
-            for p in active:  # in pair order: the first one too close is the one named
-                if d[p] < limit[p]:
+                self._place_rad(queries, line.at(f))
+            fraction = math.inf
+            for p, result, total, limit in watched:  # in pair order: the first one too close is named
+                d = result.min_distance
+                if d < limit:
                     a, b = self.pairs[p]
-                    return Collision(1.0 if at_end else f, self.names[a], self.names[b], d[p] * 1000.0, self.margin * 1000.0)
+                    return Collision(1.0 if at_end else f, self.names[a], self.names[b], d * 1000.0, self.margin * 1000.0)
+                here = f * total  # the next step, as _advance_line
+                reach = here + max(d - limit, RESOLUTION)
+                if total > reach:
+                    step = (reach - here) / (total - here)
+                    if step < fraction:
+                        fraction = step
             if at_end:
                 return None
+            following = None if fraction == math.inf else f + fraction * (1.0 - f)
         raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
 
-    def _compute_only(self, pairs) -> None:
-        """Let computeDistances compute these pairs only (activating and deactivating as few as
-        needed)."""
-        wanted = set(pairs)
-        data = self.geometry_data
-        for p in self._active - wanted:
-            data.deactivateCollisionPair(p)
-        for p in wanted - self._active:
-            data.activateCollisionPair(p)
-        self._active = wanted
+    def _line_clear(self, line: _Line, travel: list[float]) -> bool:
+        """A proof that no pair the broad phase left comes within its limit anywhere on the line.
+        Along the line a pair's distance changes by at most its travel bound times the fraction
+        of the line moved, so between two points a and b it stays above
+        (d_a + d_b - travel * (b - a)) / 2; a pair that neither the start's distance alone nor
+        this from the line's ends clears is looked at in the middle of the piece, up to
+        PROOF_HALVINGS times. travel: per pair, the
+        bound for the whole line (_proof_reach's, at most the walk's). Every distance counts
+        PROOF_SLACK less than computed, and a pair is cleared only above zero, not only above
+        its limit: so every distance the walk would compute is above its limit, and the walk,
+        whose steps are at least RESOLUTION of travel, ends within MAX_CHECKS: True means it
+        would accept the line. False: not proven (the walk decides)."""
+        d, limit, walk_travel = line.d, line.limit, line.travel
+        need = [0.0] * len(d)
+        pairs = []  # those the start's distance alone does not clear
+        for p in line.active:
+            need[p] = max(limit[p], 0.0) + PROOF_SLACK
+            if not d[p] > need[p] or walk_travel[p] > PROOF_MAX_TRAVEL:
+                return False
+            if max(d[p] - limit[p], RESOLUTION) < PROOF_MIN_STEP * walk_travel[p]:
+                return False  # the walk's first step would be shorter than PROOF_MIN_STEP
+            if not d[p] - travel[p] > need[p]:
+                pairs.append(p)
+        if not pairs:
+            return True
+        end = self._proof_distances(line.end, pairs)
+        return self._piece_clear(line, travel, need, 0.0, d, 1.0, end, pairs, PROOF_HALVINGS)
 
-    def _place_rad(self, joints_rad: list[float]) -> None:
-        """The distances of the pairs computed, at a configuration (radians, profile order)."""
+    def _piece_clear(self, line: _Line, travel: list[float], need: list[float], a: float, da: list[float], b: float,
+                     db: list[float], pairs: list[int], halvings: int) -> bool:
+        """_line_clear on the piece of the line from fraction a to b, with the pairs' distances
+        there."""
+        span = b - a
+        left = [p for p in pairs if not (da[p] + db[p] - travel[p] * span) / 2.0 > need[p]]
+        if not left:
+            return True
+        if not halvings:
+            return False
+        m = (a + b) / 2.0
+        dm = self._proof_distances(line.at(m), left)
+        if not all(dm[p] > need[p] for p in left):
+            return False
+        return (self._piece_clear(line, travel, need, a, da, m, dm, left, halvings - 1)
+                and self._piece_clear(line, travel, need, m, dm, b, db, left, halvings - 1))
+
+    def _proof_distances(self, joints_rad: list[float], pairs: list[int]) -> list[float]:
+        """The distances of these pairs at a configuration (radians), by pair index (the others NaN)."""
+        queries = self._proof_queries
+        queries.compute_only(pairs)
+        self._place_rad(queries, joints_rad)
+        results, distances = queries.results, [math.nan] * len(self.pairs)
+        for p in pairs:
+            distances[p] = results[p].min_distance
+        return distances
+
+    def _place_rad(self, queries: _Queries, joints_rad: list[float]) -> None:
+        """The distances of the pairs the queries compute, at a configuration (radians, profile order)."""
         q = np.zeros(self.model.nq)
         q[self.index] = joints_rad
-        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+        pin.computeDistances(self.model, self.data, self.geometry, queries.geometry_data, q)
 
     # ---- any path -------------------------------------------------------------------------------
 
@@ -303,6 +393,27 @@ class CollisionModel:
         else:
             q[self.index] = joints[segment] + f * (joints[segment + 1] - joints[segment])
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+
+
+class _Queries:
+    """Distance queries into one GeometryData: the pairs computeDistances computes (all, when it
+    is made), and each pair's result, held once (a lookup by index in Pinocchio's data costs as
+    much as a distance query; the elements are references, updated by every computeDistances)."""
+
+    def __init__(self, geometry_data):
+        self.geometry_data = geometry_data
+        self.results = list(geometry_data.distanceResults)
+        self.computed = set(range(len(self.results)))
+
+    def compute_only(self, pairs) -> None:
+        """Let computeDistances compute these pairs only (switching as few as needed)."""
+        wanted = set(pairs)
+        data = self.geometry_data
+        for p in self.computed - wanted:
+            data.deactivateCollisionPair(p)
+        for p in wanted - self.computed:
+            data.activateCollisionPair(p)
+        self.computed = wanted
 
 
 @dataclass(frozen=True)
