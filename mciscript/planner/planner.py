@@ -160,30 +160,41 @@ class Planner:
         along it (kinematics.travel_bound); a piece that is not is halved, up to BOX_PIECES pieces.
         False: not proven (the samples decide)."""
         kin, box = self.kinematics, settings.soft_limit_cartesian
-        base, tool = settings.base_offset, settings.control_point_offset
-        start, end = np.array(path.start), np.array(path.end)
-        travel = kin.travel_bound(start, end, tool)
+        tool = settings.control_point_offset
+        travel = kin.travel_bound(path.start, path.end, tool)
         if travel is None:
             return False
+        base, tool_point = to_se3(settings.base_offset), to_se3(tool).translation
+        q = np.zeros((2, kin.model.nq))
+        q[:, kin.index] = np.radians((path.start, path.end))
+        start, turn = q[0], q[1] - q[0]
         ends = {}
 
-        def point(s: float):
-            found = ends.get(s)
-            if found is None:
-                found = ends[s] = kin.control_point(tuple(start + s * (end - start)), base, tool).translation
-            return found
+        def inside(s: float, half: float) -> bool:
+            point = ends.get(s)
+            if point is None:
+                point = ends[s] = self._control_point_position(start + s * turn, base, tool_point)
+            return all(limit.lower + half <= v <= limit.upper - half for v, limit in zip(point, box))
 
         pieces = [(0.0, 1.0)]
         while pieces:
             a, b = pieces.pop()
             half = travel * (b - a) / 2.0 + 1e-6
-            if all(limit.lower + half <= v <= limit.upper - half
-                   for s in (a, b) for v, limit in zip(point(s), box)):
+            if inside(a, half) and inside(b, half):
                 continue
             if b - a <= 1.0 / BOX_PIECES + 1e-12:
                 return False
             pieces += [(a, (a + b) / 2.0), ((a + b) / 2.0, b)]
         return True
+
+    def _control_point_position(self, q: np.ndarray, base: pin.SE3, tool_point: np.ndarray) -> list[float]:
+        """Where the control point is (mm, robot frame) at Pinocchio's configuration q: control_point's
+        position, from the flange frame alone (no other frame, no HgMatrix; the same up to
+        rounding)."""
+        kin = self.kinematics
+        pin.forwardKinematics(kin.model, kin.data, q)
+        flange = pin.updateFramePlacement(kin.model, kin.data, kin.flange)
+        return [v * 1000.0 for v in base.act(flange.act(tool_point)).tolist()]
 
     # ---- linear ---------------------------------------------------------------------------------
 
