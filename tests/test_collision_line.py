@@ -94,3 +94,17 @@ def test_the_proof_that_a_joint_move_is_clear_changes_no_refusal(scene):
         del model._line_clear
     assert 5 <= refused <= 95
     assert sum(proofs) >= 10  # and the proof clears moves
+
+
+def test_the_proof_leaves_out_only_a_turn_that_moves_nothing_nearer_the_floor(scene):
+    """The proof's bound for a pair with the floor leaves out J1 (every shipped arm's J1 turns
+    about the vertical axis of its base): turning J1 alone keeps every link's distance to the
+    floor; nothing else is left out."""
+    profile, model, _ = scene
+    with_floor = np.array([model.names[b] == "the floor" for _, b in model.pairs])
+    changed = model._proof_reach != model._joint_reach
+    assert changed[0, with_floor].any() and not changed[1:].any() and not changed[:, ~with_floor].any()
+    rng = np.random.default_rng(13)
+    for a, _ in random_moves(profile, 20, rng):
+        turned = (a[0] + rng.uniform(-90.0, 90.0),) + a[1:]
+        assert model.distances(turned)[with_floor] == pytest.approx(model.distances(a)[with_floor], abs=1e-9)
