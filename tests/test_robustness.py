@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -42,7 +43,9 @@ def run_text(tmp_path, text: str) -> tuple[int, str]:
 def assert_clean(results):
     for code, err in results:
         assert code in (0, 1, 3), err
-        assert "Traceback" not in err and "internal error" not in err, err
+        # At the start of a line: an error message quotes the program's line indented, and the
+        # program may say "internal error" itself (hypothesis wrote one that did).
+        assert not re.search(r"^(Traceback \(most recent call last\)|internal error: )", err, re.M), err
         if code != 0:
             assert "error: " in err, err
 

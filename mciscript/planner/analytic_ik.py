@@ -37,7 +37,8 @@ from mciscript.profile import IK_SOLVERS as SOLVERS
 
 _TOLERANCE = 1e-9  # m, rad: how far from the layout a placement may be
 SWEEP_SAMPLES = 181  # J7 angles over a turn (2 degrees apart) where J3's angle is looked at
-SWEEP_REFINEMENTS = 12  # regula falsi steps on each crossing (then Levenberg-Marquardt polishes)
+SWEEP_REFINEMENTS = 12  # at most, regula falsi steps on each crossing (then Levenberg-Marquardt polishes if need be)
+ROOT_TOLERANCE = 1e-13  # rad: J3's distance from the held angle at which a crossing is taken as found
 CLOSER_LOOKS = 2  # times a steep stretch is sampled again, 8 times finer
 EDGE_ROUNDS = 4  # rounds of 16 points to find where a branch ends (2 degrees / 16^4)
 NEAR = 0.05  # rad: two samples this near zero on the same side are looked at closer
@@ -260,6 +261,9 @@ class ClosedFormIk:
         self._zs = [a.z for a in self.axes]
         self._g3, self._k3f, self._e3f = tuple(self.g.tolist()), tuple(self._k3.tolist()), tuple(self._e3.tolist())
         self._wrist_a3 = tuple(self._wrist_a.tolist())
+        # The A, B of the branch signs whose vector is constant (panda: the shoulder, srs: the wrist).
+        self._panda_shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)[:2]
+        self._srs_wrist_terms = _coefficients(self.axes[4], self.R[5], self.axes[5], self._k7)[:2]
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -389,17 +393,19 @@ class ClosedFormIk:
         A6 = s6 @ a - ab * bk
         B6 = _cross_rows(b, s6) @ a
         q6 = np.arctan2(B6, A6) + wrist_sign * _arccos_or_nan((m @ ax[4].a - ab * bk) / np.hypot(A6, B6))
-        p = ((R[5] @ _rot_z(q6, ax[5].z)) @ s6[:, :, None])[:, :, 0]
+        r56 = R[5] @ _rot_z(q6, ax[5].z)
+        p = (r56 @ s6[:, :, None])[:, :, 0]
         q5 = _angles_about_z(p, m, ax[4].z)
-        chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ R[5] @ _rot_z(q6, ax[5].z)
+        chain = r4 @ R[4] @ _rot_z(q5, ax[4].z) @ r56
         M = R[0].T @ r6 @ chain.transpose(0, 2, 1)
         # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · k3 = M a3
         A2, B2, D2 = self._shoulder_terms
         target = M @ ax[2].a
         q2 = math.atan2(B2, A2) + shoulder_sign * _arccos_or_nan((target @ ax[0].a - D2) / math.hypot(A2, B2))
-        p = (R[1] @ _rot_z(q2, ax[1].z)) @ self._k3
+        r12 = R[1] @ _rot_z(q2, ax[1].z)
+        p = r12 @ self._k3
         q1 = _angles_about_z(p, target, ax[0].z)
-        upto3 = _rot_z(q1, ax[0].z) @ R[1] @ _rot_z(q2, ax[1].z) @ R[2]
+        upto3 = _rot_z(q1, ax[0].z) @ r12 @ R[2]
         e3 = (upto3.transpose(0, 2, 1) @ (M @ self._e3)[:, :, None])[:, :, 0]
         e0, e1 = float(self._e3[0]), float(self._e3[1])  # (the angle from the constant e3 to each row's)
         q3 = ax[2].z * np.arctan2(e0 * e3[:, 1] - e1 * e3[:, 0], e0 * e3[:, 0] + e1 * e3[:, 1])
@@ -474,44 +480,40 @@ class ClosedFormIk:
                 solutions.append((row, signs))
         return solutions
 
-    def _shoulder_to_wrist(self, q3: float, q4: float) -> np.ndarray:
-        """The shoulder-to-wrist vector in J2's frame (srs)."""
-        R, t, ax = self.R, self.t, self.axes
-        return t[2] + R[2] @ ax[2].rot(q3) @ (t[3] + R[3] @ ax[3].rot(q4) @ self.forearm)
-
-    def _rot_to(self, n: int, q) -> np.ndarray:
-        """The rotation of J(n)'s frame in the base frame for the first n joint angles."""
-        r = _EYE
-        for i in range(n):
-            r = r @ self.R[i] @ self.axes[i].rot(q[i])
-        return r
-
     # ---- the branch of a configuration ------------------------------------------------------------
 
     def signs(self, q) -> tuple[int, int, int]:
-        """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions."""
-        R, ax = self.R, self.axes
+        """(shoulder, elbow, wrist) signs of a configuration, as solve labels its solutions; in
+        plain floats (it runs for every candidate and every feedback pose)."""
+        q = [float(v) for v in q]
         elbow = self._elbow_sign(q[3])
         if self.layout == "srs":
-            A, B, _ = _coefficients(ax[0], R[1], ax[1], self._shoulder_to_wrist(q[2], q[3]))
-            shoulder = _branch_sign(A, B, q[1])
-            A, B, _ = _coefficients(ax[4], R[5], ax[5], R[6] @ ax[6].a)
-            return shoulder, elbow, _branch_sign(A, B, q[5])
-        A, B, _ = _coefficients(ax[0], R[1], ax[1], R[2] @ ax[2].a)
-        shoulder = _branch_sign(A, B, q[1])
-        r6 = self._rot_to(6, q)
-        wrist = self._position_of(6, q)
-        s6 = r6.T @ (self.shoulder - wrist)
-        A, B, _ = _coefficients(ax[4], R[5], ax[5], s6)
-        return shoulder, elbow, _branch_sign(A, B, q[5])
+            v = self._srs_shoulder_to_wrist(q[2], q[3])
+            a, b, ab = self._srs_a, self._a3[1], self._srs_ab
+            shoulder = _branch_sign(_dot(a, v) - ab * _dot(b, v), _dot(a, _cross3(b, v)), q[1])
+            return shoulder, elbow, _branch_sign(*self._srs_wrist_terms, q[5])
+        shoulder = _branch_sign(*self._panda_shoulder_terms, q[1])
+        s6 = self._shoulder_from_j6(q)
+        a, b, ab = self._wrist_a3, self._a3[5], self._wrist_ab
+        return shoulder, elbow, _branch_sign(_dot(a, s6) - ab * _dot(b, s6), _dot(a, _cross3(b, s6)), q[5])
 
-    def _position_of(self, n: int, q) -> np.ndarray:
-        """The origin of J(n)'s frame in the base frame."""
-        r, p = _EYE, np.zeros(3)
-        for i in range(n):
-            p = p + r @ self.t[i]
-            r = r @ self.R[i] @ self.axes[i].rot(q[i])
-        return p
+    def _srs_shoulder_to_wrist(self, q3: float, q4: float) -> tuple:
+        """The shoulder-to-wrist vector in J2's frame (srs)."""
+        R, t, ax = self._R9, self._t3, self._a3
+        u = _mv(R[3], _mv(_rot9(ax[3], q4), self._forearm3))
+        v = _mv(R[2], _mv(_rot9(ax[2], q3), (t[3][0] + u[0], t[3][1] + u[1], t[3][2] + u[2])))
+        return (t[2][0] + v[0], t[2][1] + v[1], t[2][2] + v[2])
+
+    def _shoulder_from_j6(self, q) -> tuple:
+        """The shoulder point seen from J6's frame for the first six joint angles (panda)."""
+        R, t, ax = self._R9, self._t3, self._a3
+        r, p = None, (0.0, 0.0, 0.0)
+        for i in range(6):
+            step = _mv(r, t[i])
+            p = (p[0] + step[0], p[1] + step[1], p[2] + step[2])
+            r = _mm(_mm(r, R[i]), _rot9(ax[i], q[i]))
+        sh = self._s3f
+        return _mtv(r, (sh[0] - p[0], sh[1] - p[1], sh[2] - p[2]))
 
 
 def _branches(wanted):
@@ -603,8 +605,8 @@ def _branch_search(sweep: np.ndarray, q3: float):
     brackets = yield from _crossings(sweep, f, steps, 0)
     if not brackets:
         return []
-    lo, hi = np.array([b[0] for b in brackets]), np.array([b[1] for b in brackets])
-    lo, hi = yield from _regula_falsi(lo, hi)
+    lo, hi, f_lo, f_hi = (np.array(column) for column in zip(*brackets))
+    lo, hi = yield from _regula_falsi(lo, hi, f_lo, f_hi)
     _, _, found = yield _EVAL, (lo + hi) / 2
     found = found[~np.isnan(found).any(axis=1)]
     for row in found:
@@ -631,11 +633,11 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
             steep = abs(a - b) >= math.pi / 2
             if (a <= 0.0) != (b <= 0.0) and not steep:
                 if depth >= CLOSER_LOOKS:
-                    parts.append([(xs[i], xs[i + 1])])
+                    parts.append([(xs[i], xs[i + 1], a, b)])
                     continue
                 parts.append(len(children))
-                children.append(_bracket_or_closer(xs[i], xs[i + 1], depth))
-            elif (steep or max(abs(a), abs(b)) < NEAR) and depth < CLOSER_LOOKS:
+                children.append(_bracket_or_closer(xs[i], xs[i + 1], a, b, depth))
+            elif (steep or max(abs(a), abs(b)) < NEAR and _dips(fs, ss, i)) and depth < CLOSER_LOOKS:
                 parts.append(len(children))
                 children.append(_closer(xs[i], xs[i + 1], depth))
         elif ss[i] != ss[i + 1] and depth < CLOSER_LOOKS + 2:
@@ -646,6 +648,19 @@ def _crossings(x: np.ndarray, f: np.ndarray, steps: np.ndarray, depth: int):
     for part in parts:
         found += results[part] if isinstance(part, int) else part
     return found
+
+
+def _dips(f: list, steps: list, i: int) -> bool:
+    """Whether f, on the same side of zero at samples i and i + 1, may touch zero between them:
+    two roots between two samples make f turn back inside the interval, so along the samples
+    |f| comes down into it and goes up out of it, on the same side (a neighbour beyond the
+    ends or without a value does not rule it out). A stretch that only nears a crossing next
+    to it does not dip."""
+    def no_lower(j: int, k: int) -> bool:  # the neighbour j of sample k
+        if j < 0 or j >= len(f) or steps[j] != 3:
+            return True
+        return (f[j] <= 0.0) == (f[k] <= 0.0) and abs(f[j]) >= abs(f[k])
+    return no_lower(i - 1, i) and no_lower(i + 2, i + 1)
 
 
 def _worth_a_look(f: np.ndarray, steps: np.ndarray, depth: int) -> list:
@@ -676,12 +691,17 @@ def _linspace(a: float, b: float, n: int) -> np.ndarray:
     return y
 
 
-def _bracket_or_closer(a: float, b: float, depth: int):
+def _bracket_or_closer(a: float, b: float, f_a: float, f_b: float, depth: int):
+    """A crossing between a and b: the eighths of it where the sign changes (brackets for the
+    regula falsi, with the values at their ends), or closer looks where the branch has a gap."""
     inner = _linspace(a, b, 9)
     values, inner_steps, _ = yield _EVAL, inner
     if (inner_steps < 3).any():  # a gap in the branch: two ends inside
         return (yield from _crossings(inner, values, inner_steps, depth + 1))
-    return [(a, b)]
+    xs, fs = inner.tolist(), values.tolist()
+    found = [(xs[k], xs[k + 1], fs[k], fs[k + 1]) for k in range(8)
+             if (fs[k] <= 0.0) != (fs[k + 1] <= 0.0) and abs(fs[k] - fs[k + 1]) < math.pi / 2]
+    return found or [(a, b, f_a, f_b)]
 
 
 def _closer(a: float, b: float, depth: int):
@@ -700,7 +720,7 @@ def _across_an_end(a: float, b: float, depth: int):
         _, point_steps, _ = yield _EVAL, points
         last = int(np.argmax(point_steps != point_steps[0])) - 1
         inside, outside = points[last], points[last + 1]
-    _, (steps_in, steps_out), _ = yield _EVAL, np.array([inside, outside])
+        steps_in, steps_out = point_steps[last], point_steps[last + 1]
     if steps_out > steps_in:
         near, far = outside, b
     else:
@@ -715,19 +735,26 @@ def _across_an_end(a: float, b: float, depth: int):
     return found[0] + found[1]
 
 
-def _regula_falsi(lo: np.ndarray, hi: np.ndarray):
-    """Narrow every bracket [lo, hi] of a sign change at once (Illinois)."""
-    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-    values, _, _ = yield _EVAL, np.concatenate((lo, hi))
-    f_lo, f_hi = values[:len(lo)], values[len(lo):]
+def _regula_falsi(lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, f_hi: np.ndarray):
+    """Narrow every bracket [lo, hi] of a sign change at once, f_lo and f_hi the values at its
+    ends (Illinois: the end kept twice in a row has its value halved, so the steps converge
+    superlinearly, not by halves); a bracket whose step lands within ROOT_TOLERANCE of zero
+    shrinks to that point."""
+    swap = lo > hi  # (the samples beyond a branch's end run either way)
+    lo, hi, f_lo, f_hi = np.where(swap, hi, lo), np.where(swap, lo, hi), np.where(swap, f_hi, f_lo), np.where(swap, f_lo, f_hi)
+    kept_lo = kept_hi = np.zeros(len(lo), dtype=bool)  # which end the last step kept
     for _ in range(SWEEP_REFINEMENTS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where(np.isfinite(mid) & (mid > lo) & (mid < hi), mid, (lo + hi) / 2)
         f_mid, _, _ = yield _EVAL, mid
+        done = np.abs(f_mid) < ROOT_TOLERANCE  # (False for NaN: a gap in the branch)
         f_mid = np.where(np.isnan(f_mid), 0.0, f_mid)
-        left = (f_mid <= 0.0) == (f_lo <= 0.0)
-        lo, f_lo, f_hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, f_hi / 2, f_hi)
-        hi, f_hi, f_lo = np.where(left, hi, mid), np.where(left, f_hi, f_mid), np.where(left, f_lo, f_lo / 2)
+        left = (f_mid <= 0.0) == (f_lo <= 0.0)  # the root is right of mid: lo moves, hi is kept
+        f_hi = np.where(left & kept_hi, f_hi / 2, f_hi)
+        f_lo = np.where(~left & kept_lo, f_lo / 2, f_lo)
+        lo, f_lo = np.where(left | done, mid, lo), np.where(left, f_mid, f_lo)
+        hi, f_hi = np.where(left & ~done, hi, mid), np.where(left, f_hi, f_mid)
+        kept_lo, kept_hi = ~left, left
         if float(np.max(hi - lo)) < 1e-10:
             break
     return lo, hi

@@ -65,6 +65,11 @@ def urdf_path(profile: RobotProfile) -> str:
     return path
 
 
+# A whole-turn bit is set past half a turn from the start value, and a little more: exactly half
+# a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
+# IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
+HALF_TURN = 180.0 + 0.01  # degrees
+
 class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
 
@@ -164,6 +169,12 @@ class ArmKinematics:
         # of the closed form that holds J7).
         sweeps = self.closed_form is not None and self.closed_form.sweeps
         self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or (sweeps and b.branch in BRANCHES))
+        # Turn bits of joints that can turn a full turn more within their limits: there the same
+        # pose has a solution a turn away, which only the turn bit tells apart.
+        self._whole_turns = tuple(
+            (b, 1 << b.bit, int(self.index[b.joint]), self.lower[b.joint], self.upper[b.joint])
+            for b in self.struct_bits if b.turn and self.upper[b.joint] - self.lower[b.joint] > 2 * math.pi
+        )
 
     def _closed_form(self) -> ClosedFormIk | None:
         if not self.profile.ik_solver:
@@ -292,6 +303,8 @@ class ArmKinematics:
             p = self.data.oMf[self._wrist_frames[bit.wrist_frame]].translation
             heading = math.radians(joints_deg[0])
             return float(p[0] * math.cos(heading) + p[1] * math.sin(heading)) < 0.0
+        if bit.whole_turn:
+            return abs(joints_deg[bit.joint] - self.profile.start[bit.joint]) > HALF_TURN
         return joints_deg[bit.joint] < bit.below
 
     def manipulability(self, joints_deg) -> float:
@@ -347,13 +360,43 @@ class ArmKinematics:
         if self.closed_form is not None:
             found = self._solve_with_closed_form(flange_target, held, start, wanted)
             if found is not None:
-                return IkResult(self._joints(found), 0.0, 0.0)
+                return IkResult(self._joints(self._on_the_turns(found, wanted, start)), 0.0, 0.0)
             # No solution: the numerical search below says how near it gets (and catches a root
             # the closed form lost to rounding at the edge of the reach).
         q, best, reason = self._search(start, flange_target, held, wanted, SEED_TRIES)
         if q is not None:
-            return IkResult(self._joints(q), 0.0, 0.0)
+            return IkResult(self._joints(self._on_the_turns(q, wanted, start)), 0.0, 0.0)
         return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+
+    def _on_the_turns(self, q: np.ndarray, wanted: _Wanted | None, start: np.ndarray) -> np.ndarray:
+        """q, with each joint that has a turn bit and room for a whole turn more moved by that turn
+        where the flag asks for the other turn (structFlag 0, or no bits: where that is nearer
+        the start). The pose is the same; the search may have ended on either turn."""
+        for bit, mask, i, lower, upper in self._whole_turns:
+            here = float(q[i])
+            other = here - 2 * math.pi if here >= start[i] else here + 2 * math.pi
+            if not lower <= other <= upper:
+                other = here + 2 * math.pi if here >= start[i] else here - 2 * math.pi
+                if not lower <= other <= upper:
+                    continue
+            # the flag asks for the other turn's bit, and the other turn has it
+            want = wanted is not None and bool(wanted.preferred & mask)
+            asked = wanted is not None and self._turn_bit(bit, here) != want and self._turn_bit(bit, other) == want
+            if wanted is None or wanted.nearest:
+                nearer = abs(here - start[i]) - abs(other - start[i])
+                better = nearer > 1e-12 or (abs(nearer) <= 1e-12 and asked)  # a tie: the start's turn
+            else:
+                better = asked
+            if better:
+                q = q.copy()
+                q[i] = other
+        return q
+
+    def _turn_bit(self, bit: StructFlagBit, angle: float) -> bool:
+        """Whether a turn bit is set for its joint at angle (radians)."""
+        if bit.whole_turn:
+            return abs(math.degrees(angle) - self.profile.start[bit.joint]) > HALF_TURN
+        return angle < 0.0
 
     def _flange_target(self, pose: HgMatrix, base: HgMatrix, tool: HgMatrix) -> pin.SE3:
         """The flange pose (Pinocchio's units, the arm's base frame) that puts the control point
@@ -372,8 +415,9 @@ class ArmKinematics:
         nearest = None
         if self.closed_form.sweeps:  # slow: first the solution nearest the start
             q, _, _ = self._solve_from(start, target, held, START_ITERATIONS)
-            if q is not None and wanted.fits(self.struct_flag(self._joints(q))):
-                if wanted.nearest or self.struct_flag(self._joints(q)) == wanted.preferred:
+            flag = None if q is None else self.struct_flag(self._joints(q))
+            if flag is not None and wanted.fits(flag):
+                if wanted.nearest or flag == wanted.preferred:
                     return q
                 nearest = q
         found = self._solve_closed_form(target, held, start, exact)
@@ -497,12 +541,12 @@ class ArmKinematics:
             if float(err[:3] @ err[:3]) < position_tolerance and float(err[3:] @ err[3:]) < rotation_tolerance:
                 if polish:
                     polish = False
-                    q[cols] += J.T @ LLT(J @ J.T + NEWTON_DAMPING * _EYE6).solve(err)
+                    q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
                     continue
                 if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
                     return None
                 return tuple(np.degrees(q[self.index]).tolist()), full
-            q[cols] += J.T @ LLT(J @ J.T + NEWTON_DAMPING * _EYE6).solve(err)
+            q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
         return None
 
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
@@ -569,7 +613,6 @@ class ArmKinematics:
         err = pin.log6(data.oMf[fid].actInv(target)).vector
         cost = float(err @ err)
         damping = INITIAL_DAMPING
-        eye = _EYE6
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         checkpoint = cost
         for iteration in range(1, budget + 1):
@@ -577,12 +620,13 @@ class ArmKinematics:
                 if cost > STALL_RATIO * checkpoint:
                     break
                 checkpoint = cost
-            e_pos, e_rot = err[:3], err[3:]
-            if float(e_pos @ e_pos) < position_tolerance and float(e_rot @ e_rot) < rotation_tolerance:
+            e = err.tolist()  # (plain floats: numpy's overhead on two 3-vectors was most of the check)
+            if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < position_tolerance
+                    and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 return q, 0.0, 0.0
             J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
             J = np.asfortranarray(J) if every else J[:, cols]  # (column-major, as the columns picked are: the same sums)
-            dq = J.T @ LLT(J @ J.T + damping * eye).solve(err)
+            dq = J.T @ LLT(_damped(J, damping)).solve(err)
             qc = q if every else q[cols]
             values = qc.tolist()
             if any(v <= lo for v, lo in zip(values, at_lower)) or any(v >= hi for v, hi in zip(values, at_upper)):
@@ -592,7 +636,7 @@ class ArmKinematics:
                         break
                     Jb = J.copy()
                     Jb[:, blocked] = 0.0
-                    dq = Jb.T @ LLT(Jb @ Jb.T + damping * eye).solve(err)
+                    dq = Jb.T @ LLT(_damped(Jb, damping)).solve(err)
             norm2 = float(dq @ dq)
             if norm2 > MAX_STEP * MAX_STEP:
                 dq *= MAX_STEP / math.sqrt(norm2)
@@ -615,7 +659,12 @@ class ArmKinematics:
         return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
 
 
-_EYE6 = np.eye(6)
+def _damped(J: np.ndarray, damping: float) -> np.ndarray:
+    """J Jᵀ + damping I (the damping added on the diagonal in place: the same sums as adding
+    damping times the identity, one array operation fewer)."""
+    A = J @ J.T
+    A.flat[::7] += damping
+    return A
 
 
 def _into_limits(q: list, lower, upper) -> list | None:
