@@ -18,6 +18,7 @@ Usage: python bench/control_loop.py [--hold SECONDS]
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import statistics
@@ -179,6 +180,20 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
 
 
+def host_speed() -> float:
+    """Milliseconds for a fixed stretch of pure Python, the best of five: the same on a given
+    machine unless the host gives this one less of its CPUs (a shared virtual machine), which
+    shows here as a larger number and in every figure above as a longer cycle."""
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        total = 0
+        for i in range(300_000):
+            total += i
+        best = min(best, time.perf_counter() - t0)
+    return best * 1000
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hold", type=float, default=10.0, help="seconds of holding still to measure the CPU over")
@@ -188,6 +203,7 @@ def main() -> None:
     bus.start()
     port = ours.recv()
     print(f"the simulated CRANE-X7 bus in process {bus.pid}, on {port}")
+    print(f"host speed: {host_speed():.1f} ms for a fixed stretch of Python (lower is faster)")
     try:
         with tempfile.TemporaryDirectory() as folder:
             for cycle in (0.005, 0.002):
@@ -197,6 +213,7 @@ def main() -> None:
     finally:
         ours.send("end")
         bus.join(5)
+    print(f"host speed at the end: {host_speed():.1f} ms")
 
 
 if __name__ == "__main__":
