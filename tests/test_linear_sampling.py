@@ -123,17 +123,22 @@ def _facts(kin, q_deg, tool):
     return SampleFacts([], list(np.linalg.norm(linear, axis=0)), linear + np.cross(J[3:], tool.reshape(3, 1), axis=0), J[3:])
 
 
+def _long_step(turns):
+    """One step of the Panda's joints from the ready pose by `turns` degrees, for the control
+    point 0.1034 m beyond the flange: (kinematics, tool point, start, end, the turns in radians)."""
+    profile = PROFILES["panda"]
+    kin = ArmKinematics(profile)
+    a = np.array(profile.start)
+    b = a + np.array(turns)
+    return kin, np.array([0.0, 0.0, 0.1034]), a, b, np.radians(b - a)
+
+
 @pytest.mark.parametrize("turns", [(3.0, -2.0, 1.5, 2.5, -3.0, 2.0, 1.0), (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, -1.5),
                                    (0.0, 4.0, 0.0, -6.0, 0.0, 2.0, 0.0)])
 def test_the_position_bounds_hold_on_a_long_step_and_are_not_far_above_it(turns):
     """Both bounds against the true deviation of one step of the Panda's joints from its chord,
     measured finely, for the control point 0.1034 m beyond the flange."""
-    profile = PROFILES["panda"]
-    kin = ArmKinematics(profile)
-    tool = np.array([0.0, 0.0, 0.1034])
-    a = np.array(profile.start)
-    b = a + np.array(turns)
-    dq = np.radians(b - a)
+    kin, tool, a, b, dq = _long_step(turns)
 
     def point(q):
         f = kin.flange_placement(tuple(q))
@@ -189,12 +194,7 @@ def _held_jacobian(kin, q_deg):
                                    (0.0, 4.0, 0.0, -6.0, 0.0, 2.0, 0.0)])
 def test_the_orientation_bound_holds_on_a_long_step(turns):
     """The hand's turn from the slerp between the step's ends, measured finely, against the bound."""
-    profile = PROFILES["panda"]
-    kin = ArmKinematics(profile)
-    tool = np.array([0.0, 0.0, 0.1034])
-    a = np.array(profile.start)
-    b = a + np.array(turns)
-    dq = np.radians(b - a)
+    kin, tool, a, b, dq = _long_step(turns)
     ra, rb = (kin.flange_placement(tuple(q)).rotation for q in (a, b))
     turn = pin.log3(ra.T @ rb)
     worst = max(float(np.linalg.norm(pin.log3((ra @ pin.exp3(u * turn)).T @ kin.flange_placement(tuple(a + u * (b - a))).rotation)))
