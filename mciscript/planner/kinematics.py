@@ -51,6 +51,10 @@ INITIAL_DAMPING = 1e-3  # Levenberg-Marquardt damping, divided by DAMPING_DOWN a
 DAMPING_DOWN = 3.0
 NEWTON_ITERATIONS = 3  # track_flange_newton: steps from a predicted solution before giving up
 NEWTON_DAMPING = 1e-12  # only keeps the solve defined on an exactly singular Jacobian
+# A whole-turn bit is set past half a turn from the start value, and a little more: exactly half
+# a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
+# IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
+HALF_TURN = 180.0 + 0.01  # degrees
 
 
 def urdf_path(profile: RobotProfile) -> str:
@@ -64,11 +68,6 @@ def urdf_path(profile: RobotProfile) -> str:
         raise ModelError(f"{profile.source}: no URDF '{profile.urdf.path}' in the package '{profile.urdf.package}'")
     return path
 
-
-# A whole-turn bit is set past half a turn from the start value, and a little more: exactly half
-# a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
-# IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
-HALF_TURN = 180.0 + 0.01  # degrees
 
 class ModelError(BackendError):
     """The robot model could not be loaded; the message is for the user (exit code 4)."""
@@ -303,9 +302,13 @@ class ArmKinematics:
             p = self.data.oMf[self._wrist_frames[bit.wrist_frame]].translation
             heading = math.radians(joints_deg[0])
             return float(p[0] * math.cos(heading) + p[1] * math.sin(heading)) < 0.0
+        return self._joint_bit(bit, joints_deg[bit.joint])
+
+    def _joint_bit(self, bit: StructFlagBit, angle: float) -> bool:
+        """Whether a bit that looks at its joint alone is set with the joint at angle (degrees)."""
         if bit.whole_turn:
-            return abs(joints_deg[bit.joint] - self.profile.start[bit.joint]) > HALF_TURN
-        return joints_deg[bit.joint] < bit.below
+            return abs(angle - self.profile.start[bit.joint]) > HALF_TURN
+        return angle < bit.below
 
     def manipulability(self, joints_deg) -> float:
         """sqrt(det(J Jᵀ)) of the joints IK moves (the redundant joint held), in m-rad units."""
@@ -374,14 +377,14 @@ class ArmKinematics:
         the start). The pose is the same; the search may have ended on either turn."""
         for bit, mask, i, lower, upper in self._whole_turns:
             here = float(q[i])
-            other = here - 2 * math.pi if here >= start[i] else here + 2 * math.pi
-            if not lower <= other <= upper:
-                other = here + 2 * math.pi if here >= start[i] else here - 2 * math.pi
-                if not lower <= other <= upper:
-                    continue
+            turns = [v for v in (here - 2 * math.pi, here + 2 * math.pi) if lower <= v <= upper]
+            if not turns:
+                continue
+            other = min(turns, key=lambda v: abs(v - start[i]))
             # the flag asks for the other turn's bit, and the other turn has it
             want = wanted is not None and bool(wanted.preferred & mask)
-            asked = wanted is not None and self._turn_bit(bit, here) != want and self._turn_bit(bit, other) == want
+            asked = (wanted is not None and self._joint_bit(bit, math.degrees(here)) != want
+                     and self._joint_bit(bit, math.degrees(other)) == want)
             if wanted is None or wanted.nearest:
                 nearer = abs(here - start[i]) - abs(other - start[i])
                 better = nearer > 1e-12 or (abs(nearer) <= 1e-12 and asked)  # a tie: the start's turn
@@ -391,12 +394,6 @@ class ArmKinematics:
                 q = q.copy()
                 q[i] = other
         return q
-
-    def _turn_bit(self, bit: StructFlagBit, angle: float) -> bool:
-        """Whether a turn bit is set for its joint at angle (radians)."""
-        if bit.whole_turn:
-            return abs(math.degrees(angle) - self.profile.start[bit.joint]) > HALF_TURN
-        return angle < 0.0
 
     def _flange_target(self, pose: HgMatrix, base: HgMatrix, tool: HgMatrix) -> pin.SE3:
         """The flange pose (Pinocchio's units, the arm's base frame) that puts the control point
@@ -529,7 +526,8 @@ class ArmKinematics:
         q = self._q(guess_deg)
         cols = self._columns_all
         if self.redundant is not None:
-            q[self.index[self.redundant]] = math.radians(elbow) if elbow is not None else q[self.index[self.redundant]]
+            if elbow is not None:
+                q[self.index[self.redundant]] = math.radians(elbow)
             cols = self._columns_held
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         for _ in range(NEWTON_ITERATIONS + 1):

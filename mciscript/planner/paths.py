@@ -48,9 +48,7 @@ class SampledPath:
             return _between(self.samples[i], self.samples[i + 1], (s - a) / (b - a))
         x = s * last
         i = int(x)
-        f = x - i
-        a, b = self.samples[i], self.samples[i + 1]
-        return tuple(p + (q - p) * f for p, q in zip(a, b))
+        return _between(self.samples[i], self.samples[i + 1], x - i)
 
 
 def _between(a: tuple[float, ...], b: tuple[float, ...], f: float) -> tuple[float, ...]:

@@ -600,17 +600,11 @@ class _LineWalk:
 def _extrapolate(samples, grid, m: int) -> tuple[float, ...]:
     """A guess of the joints at grid index m: on the line through the last two samples (the
     start itself at first). (Through the last three was tried: Newton took as many steps.)"""
-    known = list(zip(grid[-2:], samples[-2:]))
-    if len(known) == 1:
+    if len(samples) == 1:
         return samples[-1]
-    weights = []
-    for i, (ki, _) in enumerate(known):
-        w = 1.0
-        for j, (kj, _) in enumerate(known):
-            if j != i:
-                w *= (m - kj) / (ki - kj)
-        weights.append(w)
-    return tuple(sum(w * q[d] for w, (_, q) in zip(weights, known)) for d in range(len(samples[-1])))
+    (k0, k1), (q0, q1) = grid[-2:], samples[-2:]
+    beyond = (m - k1) / (k1 - k0)
+    return tuple(b + (b - a) * beyond for a, b in zip(q0, q1))
 
 
 def _remember(memo: dict, key, value, size: int = 64) -> None:
