@@ -35,6 +35,7 @@ import math
 import os
 import random
 import select
+import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -108,6 +109,9 @@ _RANGES = {
 _FIELDS_BY_ADDRESS = sorted(ct.CONTROL_TABLE.items(), key=lambda item: item[1].address)
 
 
+_STRUCT_CODES = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
+
+
 @functools.cache
 def _register(name: str) -> tuple[int, int, bool]:
     """(address, size, signed) of register name: a servo reads and sets registers many times
@@ -116,8 +120,54 @@ def _register(name: str) -> tuple[int, int, bool]:
     return f.address, f.size, name in ct.SIGNED
 
 
+@functools.cache
+def _reader(name: str):
+    """(unpack_from, address) that reads register name out of a control table."""
+    address, size, signed = _register(name)
+    return struct.Struct("<" + _STRUCT_CODES[size, signed]).unpack_from, address
+
+
+def _block_layout(names: tuple[str, ...]) -> tuple[int, struct.Struct]:
+    """(first address, struct) that packs the registers `names`, which follow each other in the
+    control table with no gap, into a table at once."""
+    start = at = ct.field(names[0]).address
+    layout = "<"
+    for name in names:
+        address, size, signed = _register(name)
+        if address != at:
+            raise ValueError(f"{name} does not follow the register before it")
+        layout += _STRUCT_CODES[size, signed]
+        at = address + size
+    return start, struct.Struct(layout)
+
+
+@functools.cache
+def _covered_registers(missing: frozenset, address: int, end: int) -> tuple[str, ...] | None:
+    """The registers (but those missing, a model's) that a write from address to end
+    touches; None when one is cut."""
+    names = []
+    for name, f in _FIELDS_BY_ADDRESS:
+        if f.address + f.size <= address or f.address >= end:
+            continue
+        if f.address < address or f.address + f.size > end:
+            return None
+        if name not in missing:
+            names.append(name)
+    return tuple(names)
+
+
+# The Present registers a servo's state sets (its _refresh), in order of address: one write.
+_PRESENT_NAMES = ("Realtime Tick", "Moving", "Moving Status", "Present PWM", "Present Current", "Present Velocity",
+                  "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
+                  "Present Temperature")
+_PRESENT_START, _PRESENT = _block_layout(_PRESENT_NAMES)
+
+
 def _counts_per_s(velocity_units: float) -> float:
     return velocity_units * ct.RPM_PER_VELOCITY_UNIT / 60.0 * ct.COUNTS_PER_REVOLUTION
+
+
+_COUNTS_PER_S_PER_UNIT = _counts_per_s(1.0)
 
 
 def _counts_per_s2(acceleration_units: float) -> float:
@@ -164,8 +214,8 @@ class SimulatedServo:
     # Registers, without the servo's rules.
 
     def __getitem__(self, name: str) -> int:
-        address, size, signed = _register(name)
-        return int.from_bytes(self.table[address : address + size], "little", signed=signed)
+        unpack, address = _reader(name)
+        return unpack(self.table, address)[0]
 
     def __setitem__(self, name: str, value: int) -> None:
         address, size, signed = _register(name)
@@ -243,15 +293,7 @@ class SimulatedServo:
 
     def _covered(self, address: int, end: int):
         """The registers a write from address to end touches; None when one is cut."""
-        names = []
-        for name, f in _FIELDS_BY_ADDRESS:
-            if f.address + f.size <= address or f.address >= end:
-                continue
-            if f.address < address or f.address + f.size > end:
-                return None
-            if self.model.has(name):
-                names.append(name)
-        return names
+        return _covered_registers(self.model.missing, address, end)
 
     def _check_write(self, address: int, data: bytes) -> tuple[int, dict]:
         end = address + len(data)
@@ -471,30 +513,27 @@ class SimulatedServo:
 
     def _refresh(self) -> None:
         """The Present registers from the state."""
-        table = self.table
-
-        def put(name: str, value: int) -> None:  # self[name] = value, without the lookups
-            address, size, signed = _register(name)
-            table[address : address + size] = value.to_bytes(size, "little", signed=signed)
-
-        units = self.velocity / _counts_per_s(1.0)
+        units = self.velocity / _COUNTS_PER_S_PER_UNIT
         torque = self.torque
-        put("Present Position", round(self.position))
-        put("Present Velocity", round(units))
-        put("Velocity Trajectory", round(units))
-        put("Position Trajectory", round(self._target))
-        put("Present Current", self._current(torque))
+        target = self._target
         top = _counts_per_s(self.model.no_load_rpm / ct.RPM_PER_VELOCITY_UNIT)
-        put("Present PWM", round(max(-1.0, min(1.0, self.velocity / top)) * self["PWM Limit"]))
-        put("Present Input Voltage", round(self.input_voltage / ct.VOLTAGE_UNIT_V))
-        put("Present Temperature", round(self.temperature))
-        put("Realtime Tick", int((self._time or 0.0) * 1000) % 32768)
-        moving = torque and (abs(units) > self["Moving Threshold"] or self.position != self._target)
-        in_position = torque and abs(self._target - self.position) < 1.0
-        put("Moving", int(moving))
-        put("Moving Status", (ct.MOVING_STATUS_IN_POSITION if in_position else 0) | (
-            ct.MOVING_STATUS_PROFILE_ONGOING if moving else 0
-        ))
+        moving = torque and (abs(units) > self["Moving Threshold"] or self.position != target)
+        in_position = torque and abs(target - self.position) < 1.0
+        status = (ct.MOVING_STATUS_IN_POSITION if in_position else 0) | (ct.MOVING_STATUS_PROFILE_ONGOING if moving else 0)
+        _PRESENT.pack_into(
+            self.table, _PRESENT_START,
+            int((self._time or 0.0) * 1000) % 32768,  # Realtime Tick
+            int(moving),
+            status,
+            round(max(-1.0, min(1.0, self.velocity / top)) * self["PWM Limit"]),  # Present PWM
+            self._current(torque),
+            round(units),  # Present Velocity
+            round(self.position),
+            round(units),  # Velocity Trajectory
+            round(target),  # Position Trajectory
+            round(self.input_voltage / ct.VOLTAGE_UNIT_V),
+            round(self.temperature),
+        )
 
     def _current(self, torque: bool) -> int:
         """A plausible current (units): some holding current, plus what accelerating takes."""
