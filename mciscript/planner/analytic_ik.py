@@ -111,6 +111,9 @@ def _rot9(a, q: float) -> tuple:
     if x == 0.0 and y == 0.0:  # about ±z, the common case
         s *= z
         return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    if x == 0.0 and z == 0.0:  # about ±y
+        s *= y
+        return (c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
     v = 1.0 - c
     return (c + v * x * x, v * x * y - s * z, v * x * z + s * y,
             v * x * y + s * z, c + v * y * y, v * y * z - s * x,
@@ -123,6 +126,15 @@ def _angle_about3(a, p, q) -> float:
     pp = (p[0] - a[0] * ap, p[1] - a[1] * ap, p[2] - a[2] * ap)
     qp = (q[0] - a[0] * aq, q[1] - a[1] * aq, q[2] - a[2] * aq)
     return math.atan2(_dot(a, _cross3(pp, qp)), _dot(pp, qp))
+
+
+def _mtv2(A, v, w) -> tuple:
+    """(Aᵀ v, Aᵀ w)."""
+    if A is None:
+        return v, w
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    return ((a0 * v[0] + a3 * v[1] + a6 * v[2], a1 * v[0] + a4 * v[1] + a7 * v[2], a2 * v[0] + a5 * v[1] + a8 * v[2]),
+            (a0 * w[0] + a3 * w[1] + a6 * w[2], a1 * w[0] + a4 * w[1] + a7 * w[2], a2 * w[0] + a5 * w[1] + a8 * w[2]))
 
 
 def _transpose(A) -> tuple:
@@ -264,6 +276,9 @@ class ClosedFormIk:
         # The A, B of the branch signs whose vector is constant (panda: the shoulder, srs: the wrist).
         self._panda_shoulder_terms = _coefficients(self.axes[0], self.R[1], self.axes[1], self._k3)[:2]
         self._srs_wrist_terms = _coefficients(self.axes[4], self.R[5], self.axes[5], self._k7)[:2]
+        k, c, cb = self._k7f, self._wrist_srs_a, self._wrist_srs_ab
+        self._srs_wrist_coefficients = (_dot(c, k) - cb * _dot(self._a3[5], k), _dot(c, _cross3(self._a3[5], k)),
+                                        cb * _dot(self._a3[5], k))
         self._elbow_terms = (*_dot_coefficients(self.R[3].T @ self.g, self.axes[3], self.forearm),
                              float(self.g @ self.g) + float(self.forearm @ self.forearm))
 
@@ -293,8 +308,9 @@ class ClosedFormIk:
         u · rot(q4) f = (|g|² + |f|² - d²) / 2 with u = R4ᵀ g (J3's frame)."""
         A, B, D, lengths = self._elbow_terms
         lo, hi = self.j4_limits
+        lo, hi = lo - 1e-9, hi + 1e-9
         return [(q4, sign) for q4, sign in _cos_sin_roots(A, B, (lengths - wrist_from_shoulder**2) / 2.0 - D)
-                if any(lo - 1e-9 <= q4 + turn <= hi + 1e-9 for turn in (-2 * math.pi, 0.0, 2 * math.pi))]
+                if lo <= q4 <= hi or lo <= q4 - 2 * math.pi <= hi or lo <= q4 + 2 * math.pi <= hi]
 
     def _elbow_sign(self, q4: float) -> int:
         A, B, _, _ = self._elbow_terms
@@ -311,9 +327,22 @@ class ClosedFormIk:
             return self._sweep_j7(end, held_angle, wanted)
         return self._solve_panda(end, held_angle, wanted)
 
+    def solve_lists(self, flange: pin.SE3, held_angle: float, wanted=(None, None, None)) -> list[tuple[list, tuple[int, int, int]]]:
+        """solve, with each solution's angles as a list of floats (for the caller that works
+        in plain floats: the srs solver makes no arrays then)."""
+        if self.layout == "srs":
+            return self._solve_srs_lists(flange * self.flange_inverse, held_angle, wanted)
+        return [(q.tolist(), signs) for q, signs in self.solve(flange, held_angle, wanted)]
+
     def _solve_srs(self, end: pin.SE3, q3: float, wanted):
+        """_solve_srs_lists with the angles as arrays."""
+        return [(np.array(q), signs) for q, signs in self._solve_srs_lists(end, q3, wanted)]
+
+    def _solve_srs_lists(self, end: pin.SE3, q3: float, wanted) -> list:
         """In plain floats (the math module on 3x3 matrices as 9-tuples, row-major): numpy's
-        overhead on 3-vectors was most of the time."""
+        overhead on 3-vectors was most of the time. The wrist needs only two directions of the
+        hand seen from J5's frame, its axis and a normal to it, so the chain J1..J5 is applied
+        (transposed) to those two vectors rather than multiplied out. Angles as lists."""
         R, t, ax = self._R9, self._t3, self._a3
         E = tuple(end.rotation.ravel().tolist())
         px, py, pz = end.translation.tolist()
@@ -323,15 +352,17 @@ class ClosedFormIk:
         m1 = _mtv(R[0], d)  # the wrist centre seen from J1's frame
         r3 = _mm(R[2], _rot9(ax[2], q3))
         a1m = _dot(ax[0], m1)
+        hand_axis, hand_normal = _mv(E, ax[6]), _mv(E, self._e7f)  # J7's axis and a normal, base frame
         # J1, J2: rot(a1, q1) · R2 · rot(a2, q2) · v2 = m1 (Paden-Kahan 2)
         a, b = self._srs_a, ax[1]
         ab = self._srs_ab
+        A6, B6, D6 = self._srs_wrist_coefficients
+        t3 = t[3]
         solutions = []
         for q4, elbow in _keep(self._elbow(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])), wanted[1]):
             r4 = _rot9(ax[3], q4)
             u = _mv(R[3], _mv(r4, self._forearm3))
-            u = (t[3][0] + u[0], t[3][1] + u[1], t[3][2] + u[2])
-            v = _mv(r3, u)
+            v = _mv(r3, (t3[0] + u[0], t3[1] + u[1], t3[2] + u[2]))
             v2 = (t[2][0] + v[0], t[2][1] + v[1], t[2][2] + v[2])
             ak, bk = _dot(a, v2), _dot(b, v2)
             for q2, shoulder in _cos_sin_roots(ak - ab * bk, _dot(a, _cross3(b, v2)), a1m - ab * bk):
@@ -339,20 +370,23 @@ class ClosedFormIk:
                     continue
                 r12 = _mm(R[1], _rot9(ax[1], q2))
                 q1 = _angle_about3(ax[0], _mv(r12, v2), m1)
-                r_4 = _mm(_mm(_mm(_mm(R[0], _rot9(ax[0], q1)), r12), r3), _mm(R[3], r4))
-                Q = _mtm(_mm(r_4, R[4]), E)
-                # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · k7 = Q a7
-                m5 = _mv(Q, ax[6])
-                k, c, cb = self._k7f, self._wrist_srs_a, self._wrist_srs_ab
-                ck, bk6 = _dot(c, k), _dot(ax[5], k)
-                for q6, wrist_sign in _cos_sin_roots(ck - cb * bk6, _dot(c, _cross3(ax[5], k)), _dot(ax[4], m5) - cb * bk6):
+                # The hand's axis and normal seen from J5's frame: (R1 rot1 r12 r3 R4 r4 R5)ᵀ applied to them.
+                m5, n5 = _mtv2(R[0], hand_axis, hand_normal)
+                m5, n5 = _mtv2(_rot9(ax[0], q1), m5, n5)
+                m5, n5 = _mtv2(r12, m5, n5)
+                m5, n5 = _mtv2(r3, m5, n5)
+                m5, n5 = _mtv2(R[3], m5, n5)
+                m5, n5 = _mtv2(r4, m5, n5)
+                m5, n5 = _mtv2(R[4], m5, n5)
+                # J5, J6: rot(a5, q5) · R6 · rot(a6, q6) · k7 = m5
+                for q6, wrist_sign in _cos_sin_roots(A6, B6, _dot(ax[4], m5) - D6):
                     if wanted[2] is not None and wrist_sign != wanted[2]:
                         continue
                     r56 = _mm(R[5], _rot9(ax[5], q6))
-                    q5 = _angle_about3(ax[4], _mv(r56, k), m5)
-                    rest = _mtm(_mm(_mm(_rot9(ax[4], q5), r56), R[6]), Q)
-                    q7 = _angle_about3(ax[6], self._e7f, _mv(rest, self._e7f))
-                    solutions.append((np.array([q1, q2, q3, q4, q5, q6, q7]), (shoulder, elbow, wrist_sign)))
+                    q5 = _angle_about3(ax[4], _mv(r56, self._k7f), m5)
+                    # J7: the normal seen from J7's frame, (rot5 r56 R7)ᵀ n5
+                    q7 = _angle_about3(ax[6], self._e7f, _mtv(R[6], _mtv(r56, _mtv(_rot9(ax[4], q5), n5))))
+                    solutions.append(([q1, q2, q3, q4, q5, q6, q7], (shoulder, elbow, wrist_sign)))
         return solutions
 
     def _solve_panda(self, end: pin.SE3, q7: float, wanted):

@@ -88,10 +88,11 @@ def to_se3(m: HgMatrix) -> pin.SE3:
 
 
 def _make_se3(m: HgMatrix) -> pin.SE3:
-    rows = m.rows
-    rotation = np.array([r[:3] for r in rows])
-    translation = np.array([r[3] for r in rows]) / 1000.0
-    return pin.SE3(rotation, translation)
+    r0, r1, r2 = m.rows
+    placement = pin.SE3.Identity()  # (set by attribute: a third of SE3(rotation, translation)'s time)
+    placement.rotation = np.array((r0[:3], r1[:3], r2[:3]))
+    placement.translation = np.array((r0[3], r1[3], r2[3])) / 1000.0
+    return placement
 
 
 def to_hgmatrix(placement: pin.SE3) -> HgMatrix:
@@ -130,6 +131,7 @@ class ArmKinematics:
             raise ModelError(f"{profile.source}: the arm joints must be single-axis joints (revolute or prismatic)")
         # Profile order J1..Jn -> Pinocchio's q index.
         self.index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in arm_names])
+        self._index_is_q = self.index.tolist() == list(range(self.model.nq))  # (then q is the profile's order)
         if not self.model.existFrame(profile.flange_frame):
             raise ModelError(f"{profile.source}: the URDF has no frame '{profile.flange_frame}' (the flange)")
         self.flange = self.model.getFrameId(profile.flange_frame)
@@ -156,6 +158,7 @@ class ArmKinematics:
         self._last_start: tuple | None = None
         self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
+        self._shoulder_list = self._shoulder.tolist()
         self._chain_lengths = self._chain_order_lengths()
         self.closed_form = self._closed_form()
         self._chain = chain_fk(self.model, self.flange)
@@ -236,7 +239,7 @@ class ArmKinematics:
         return q
 
     def _joints(self, q: np.ndarray) -> tuple[float, ...]:
-        return tuple(float(v) for v in np.degrees(q[self.index]))
+        return tuple(np.degrees(q[self.index]).tolist())
 
     # ---- forward kinematics -------------------------------------------------------------------
 
@@ -343,7 +346,7 @@ class ArmKinematics:
 
     def _solve(self, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> IkResult:
         flange_target = self._flange_target(target.carPos, base, tool)
-        beyond = math.dist(flange_target.translation, self._shoulder) - self._reach  # no overflow for huge offsets
+        beyond = math.dist(flange_target.translation.tolist(), self._shoulder_list) - self._reach  # no overflow for huge offsets
         if beyond > 1e-4:  # a quick answer for the hopeless case
             return IkResult(None, beyond * 1000.0, 0.0,
                             f"the target is {format_number(beyond * 1000.0)} mm beyond the arm's reach")
@@ -470,9 +473,8 @@ class ArmKinematics:
 
     def _closed_form_on(self, target: pin.SE3, held: float | None, start: np.ndarray, wanted: _Wanted | None, signs_wanted):
         candidates = []
-        start_list = start[self.index].tolist()
-        for q, signs in self.closed_form.solve(target, held, signs_wanted):
-            q = _into_limits(q.tolist(), self._lower_list, self._upper_list)
+        for q, signs in self.closed_form.solve_lists(target, held, signs_wanted):
+            q = _into_limits(q, self._lower_list, self._upper_list)
             if q is None:
                 continue
             if wanted is not None:  # (joint angles are needed only for bits that are not branches)
@@ -484,13 +486,18 @@ class ArmKinematics:
             labels_differ = wanted is not None and not wanted.nearest and flag != wanted.preferred
             candidates.append((labels_differ, q))
         if len(candidates) > 1:  # (one: no ranks needed)
+            start_list = start[self.index].tolist()
             candidates = sorted(candidates, key=lambda c: (c[0], max(abs(a - b) for a, b in zip(c[1], start_list))))
         for _, best in candidates:
-            q = np.zeros(self.model.nq)
-            q[self.index] = best
-            pin.framesForwardKinematics(self.model, self.data, q)
-            err = pin.log6(self.data.oMf[self.flange].actInv(target)).vector
-            if float(err[:3] @ err[:3]) >= POSITION_TOLERANCE**2 or float(err[3:] @ err[3:]) >= ROTATION_TOLERANCE**2:
+            if self._index_is_q:
+                q = np.array(best)
+            else:
+                q = np.zeros(self.model.nq)
+                q[self.index] = best
+            pin.forwardKinematics(self.model, self.data, q)
+            e = pin.log6(pin.updateFramePlacement(self.model, self.data, self.flange).actInv(target)).vector.tolist()
+            if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] >= POSITION_TOLERANCE**2
+                    or e[3] * e[3] + e[4] * e[4] + e[5] * e[5] >= ROTATION_TOLERANCE**2):
                 q, _, _ = self._solve_from(q, target, held, START_ITERATIONS)  # a searched root, or the model's rounding
                 if q is None or not (wanted is None or wanted.fits(self.struct_flag(self._joints(q)))):
                     continue  # polished onto the other side of a branch's edge
@@ -676,7 +683,7 @@ def _into_limits(q: list, lower, upper) -> list | None:
             v -= 2 * math.pi
         if not lo - 1e-9 <= v <= hi + 1e-9:
             return None
-        q[i] = min(max(v, lo), hi)
+        q[i] = lo if v < lo else hi if v > hi else v
     return q
 
 
