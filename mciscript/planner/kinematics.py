@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+import operator
 import os
 from dataclasses import dataclass
 
@@ -153,6 +154,7 @@ class ArmKinematics:
         self._q_lower[self.index], self._q_upper[self.index] = self.lower, self.upper
         self._columns_all = self._free_columns(False)
         self._columns_held = self._free_columns(True)
+        self._limits_all, self._limits_held = self._column_limits(self._columns_all), self._column_limits(self._columns_held)
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
         self._last_start: tuple | None = None
@@ -322,6 +324,12 @@ class ArmKinematics:
         return math.sqrt(determinant) if determinant > 0.0 else 0.0
 
     # ---- inverse kinematics -------------------------------------------------------------------------
+
+    def _column_limits(self, cols: np.ndarray) -> tuple:
+        """For _solve_from: the columns, their lower and upper limits, and those as lists with
+        the margin at which a joint counts as at its limit."""
+        lower, upper = self._q_lower[cols], self._q_upper[cols]
+        return cols, lower, upper, (lower + 1e-9).tolist(), (upper - 1e-9).tolist()
 
     def _free_columns(self, hold_redundant: bool) -> np.ndarray:
         cols = list(range(self.model.nv))
@@ -607,34 +615,39 @@ class ArmKinematics:
 
     def _solve_from(self, q0: np.ndarray, target: pin.SE3, held: float | None, budget: int):
         """Levenberg-Marquardt from q0 with joint limits as an active set.
-        (q, 0, 0) on success, else (None, position error m, rotation error rad)."""
+        (q, 0, 0) on success, else (None, position error m, rotation error rad).
+        A trial is evaluated by forward kinematics of the flange alone; the Jacobian is computed
+        once per configuration stepped from (a rejected trial leaves q's, which the next step
+        reuses) and Pinocchio's data need not be restored."""
         model, data, fid = self.model, self.data, self.flange
         every = held is None or self.redundant is None  # every joint moves: no columns to pick
-        cols = self._columns_held if held is not None else self._columns_all
-        lower, upper = self._q_lower[cols], self._q_upper[cols]
-        at_lower, at_upper = (lower + 1e-9).tolist(), (upper - 1e-9).tolist()
+        cols, lower, upper, at_lower, at_upper = self._limits_held if held is not None else self._limits_all
         q = np.minimum(np.maximum(q0, self._q_lower), self._q_upper)
-        pin.framesForwardKinematics(model, data, q)
-        err = pin.log6(data.oMf[fid].actInv(target)).vector
-        cost = float(err @ err)
+        forward, update, log6 = pin.forwardKinematics, pin.updateFramePlacement, pin.log6
+        forward(model, data, q)
+        err = log6(update(model, data, fid).actInv(target)).vector
+        J_q = None
+        e = err.tolist()  # (plain floats: numpy's overhead on 6-vectors was most of the checks)
+        cost = e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3] + e[4] * e[4] + e[5] * e[5]
         damping = INITIAL_DAMPING
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         checkpoint = cost
+        le, ge = operator.le, operator.ge
         for iteration in range(1, budget + 1):
             if iteration % STALL_WINDOW == 0:  # a seed that is not closing in is left for the next
                 if cost > STALL_RATIO * checkpoint:
                     break
                 checkpoint = cost
-            e = err.tolist()  # (plain floats: numpy's overhead on two 3-vectors was most of the check)
             if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < position_tolerance
                     and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 return q, 0.0, 0.0
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
-            J = np.asfortranarray(J) if every else J[:, cols]  # (column-major, as the columns picked are: the same sums)
+            if J_q is None:
+                J_q = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+            J = np.asfortranarray(J_q) if every else J_q[:, cols]  # (column-major, as the columns picked are: the same sums)
             dq = J.T @ LLT(_damped(J, damping)).solve(err)
             qc = q if every else q[cols]
             values = qc.tolist()
-            if any(v <= lo for v, lo in zip(values, at_lower)) or any(v >= hi for v, hi in zip(values, at_upper)):
+            if any(map(le, values, at_lower)) or any(map(ge, values, at_upper)):
                 for _ in range(3):  # joints at a limit that the step pushes further out are held
                     blocked = ((qc <= lower + 1e-9) & (dq < 0)) | ((qc >= upper - 1e-9) & (dq > 0))
                     if not blocked.any():
@@ -650,18 +663,18 @@ class ArmKinematics:
             else:
                 trial = q.copy()
                 trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
-            pin.framesForwardKinematics(model, data, trial)
-            trial_err = pin.log6(data.oMf[fid].actInv(target)).vector
-            trial_cost = float(trial_err @ trial_err)
+            forward(model, data, trial)
+            trial_err = log6(update(model, data, fid).actInv(target)).vector
+            t = trial_err.tolist()
+            trial_cost = t[0] * t[0] + t[1] * t[1] + t[2] * t[2] + t[3] * t[3] + t[4] * t[4] + t[5] * t[5]
             if trial_cost < cost:
-                q, err, cost = trial, trial_err, trial_cost
+                q, err, e, cost, J_q = trial, trial_err, t, trial_cost, None
                 damping = max(damping / DAMPING_DOWN, 1e-12)
             else:
                 damping *= 10.0
                 if damping > 1e3:
                     break
-                pin.framesForwardKinematics(model, data, q)
-        return None, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+        return None, math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
 
 
 def _damped(J: np.ndarray, damping: float) -> np.ndarray:
