@@ -42,6 +42,7 @@ SEED_ITERATIONS = 40  # from each stored seed
 SEED_TRIES = 100  # stored seeds tried, nearest the target first
 EXACT_SEED_TRIES = 12  # of them, when only label bits are missing (they are preferred, not required)
 SEED_TABLE_SIZE = 512
+FIRST_SEEDS = 8  # seeds put in order by a partial sort, before the whole table is sorted
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
 MAX_STEP = 0.5  # rad: a longer step is shortened
@@ -158,6 +159,7 @@ class ArmKinematics:
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
         self._last_start: tuple | None = None
+        self._last_start_q: tuple | None = None
         self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
         self._shoulder_list = self._shoulder.tolist()
@@ -455,6 +457,14 @@ class ArmKinematics:
         given = flag or self._start_flag(start_deg)
         return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
 
+    def _flag_of_start(self, start: np.ndarray) -> int:
+        """struct_flag of a configuration in radians, remembered for the last one (every solve
+        that searches asks it of its start)."""
+        key = start.tobytes()
+        if self._last_start_q is None or self._last_start_q[0] != key:
+            self._last_start_q = (key, self.struct_flag(self._joints(start)))
+        return self._last_start_q[1]
+
     def _start_flag(self, start_deg) -> int:
         """struct_flag of the start, remembered for the last start (a program solves many poses
         from the same start)."""
@@ -565,17 +575,17 @@ class ArmKinematics:
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle."""
-        if wanted is None or wanted.fits(self.struct_flag(self._joints(start))):
+        if wanted is None or wanted.fits(self._flag_of_start(start)):
             yield start, START_ITERATIONS
         seeds = self._seed_table(held)
-        distance = np.linalg.norm(seeds.positions - target.translation, axis=1)
-        cos_angle = (np.einsum("ij,kij->k", target.rotation, seeds.rotations) - 1.0) / 2.0
-        distance += ROTATION_WEIGHT * np.arccos(np.clip(cos_angle, -1.0, 1.0))
+        px, py, pz = target.translation.tolist()
+        dx, dy, dz = seeds.x - px, seeds.y - py, seeds.z - pz
+        distance = np.sqrt(dx * dx + dy * dy + dz * dz)  # (the sums of np.linalg.norm(axis=1), in that order)
+        cos_angle = (seeds.rotation_rows @ target.rotation.ravel() - 1.0) / 2.0  # trace(Rᵀ R_seed), one product
+        distance += ROTATION_WEIGHT * np.arccos(np.minimum(np.maximum(cos_angle, -1.0), 1.0))
         if wanted is not None:
             distance[(seeds.flags & wanted.mask) != wanted.value] = np.inf
-        for i in np.argsort(distance)[:tries]:
-            if not math.isfinite(distance[i]):
-                break
+        for i in _nearest_first(distance, tries):
             seed = seeds.configurations[i].copy()
             if held is not None:
                 seed[self.index[self.redundant]] = held
@@ -677,6 +687,27 @@ class ArmKinematics:
         return None, math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
 
 
+def _nearest_first(distance: np.ndarray, tries: int):
+    """The indices of the finite distances, nearest first, at most tries of them: the first
+    FIRST_SEEDS by a partial sort (most solves need one or two seeds), the rest by a full sort
+    only when they are asked for (the same order: the distances are distinct)."""
+    n = len(distance)
+    few = min(tries, FIRST_SEEDS, n)
+    first = np.argpartition(distance, few - 1)[:few] if few < n else np.arange(n)
+    first = first[np.argsort(distance[first])]
+    for i, d in zip(first.tolist(), distance[first].tolist()):
+        if not math.isfinite(d):
+            return
+        yield i
+    if tries <= few:
+        return
+    order = np.argsort(distance)[few:tries]
+    for i, d in zip(order.tolist(), distance[order].tolist()):
+        if not math.isfinite(d):
+            return
+        yield i
+
+
 def _damped(J: np.ndarray, damping: float) -> np.ndarray:
     """J Jᵀ + damping I (the damping added on the diagonal in place: the same sums as adding
     damping times the identity, one array operation fewer)."""
@@ -720,3 +751,12 @@ class _SeedTable:
     positions: np.ndarray
     rotations: np.ndarray
     flags: np.ndarray
+
+    def __post_init__(self):
+        # The positions' coordinates each contiguous, the rotations' rows of 9: the distances to a
+        # target in a few whole-array operations.
+        x, y, z = (np.ascontiguousarray(c) for c in self.positions.T)
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "z", z)
+        object.__setattr__(self, "rotation_rows", self.rotations.reshape(len(self.rotations), 9))
