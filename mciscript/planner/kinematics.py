@@ -304,11 +304,10 @@ class ArmKinematics:
             return (self._held_determinant(self._q(joints_deg)) > 0.0) != self._start_determinant
         if bit.wrist_frame:
             # Shoulder: the wrist centre behind the plane of J1's axis and its heading.
-            q = self._q(joints_deg)
-            pin.framesForwardKinematics(self.model, self.data, q)
-            p = self.data.oMf[self._wrist_frames[bit.wrist_frame]].translation
+            pin.forwardKinematics(self.model, self.data, self._q(joints_deg))  # (that frame alone, below)
+            x, y, _ = pin.updateFramePlacement(self.model, self.data, self._wrist_frames[bit.wrist_frame]).translation.tolist()
             heading = math.radians(joints_deg[0])
-            return float(p[0] * math.cos(heading) + p[1] * math.sin(heading)) < 0.0
+            return x * math.cos(heading) + y * math.sin(heading) < 0.0
         return self._joint_bit(bit, joints_deg[bit.joint])
 
     def _joint_bit(self, bit: StructFlagBit, angle: float) -> bool:
@@ -712,7 +711,7 @@ def _damped(J: np.ndarray, damping: float) -> np.ndarray:
     """J Jᵀ + damping I (the damping added on the diagonal in place: the same sums as adding
     damping times the identity, one array operation fewer)."""
     A = J @ J.T
-    A.flat[::7] += damping
+    A.ravel()[::7] += damping  # (a view of the diagonal: A is contiguous; cheaper than A.flat)
     return A
 
 
