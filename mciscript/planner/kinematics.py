@@ -155,7 +155,8 @@ class ArmKinematics:
         self._q_lower[self.index], self._q_upper[self.index] = self.lower, self.upper
         self._columns_all = self._free_columns(False)
         self._columns_held = self._free_columns(True)
-        self._limits_all, self._limits_held = self._column_limits(self._columns_all), self._column_limits(self._columns_held)
+        # For _solve_from: the limits, and as lists with the margin at which a joint counts as at one.
+        self._limits = (self._q_lower, self._q_upper, (self._q_lower + 1e-9).tolist(), (self._q_upper - 1e-9).tolist())
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
         self._last_start: tuple | None = None
@@ -325,12 +326,6 @@ class ArmKinematics:
         return math.sqrt(determinant) if determinant > 0.0 else 0.0
 
     # ---- inverse kinematics -------------------------------------------------------------------------
-
-    def _column_limits(self, cols: np.ndarray) -> tuple:
-        """For _solve_from: the columns, their lower and upper limits, and those as lists with
-        the margin at which a joint counts as at its limit."""
-        lower, upper = self._q_lower[cols], self._q_upper[cols]
-        return cols, lower, upper, (lower + 1e-9).tolist(), (upper - 1e-9).tolist()
 
     def _free_columns(self, hold_redundant: bool) -> np.ndarray:
         cols = list(range(self.model.nv))
@@ -627,10 +622,11 @@ class ArmKinematics:
         (q, 0, 0) on success, else (None, position error m, rotation error rad).
         A trial is evaluated by forward kinematics of the flange alone; the Jacobian is computed
         once per configuration stepped from (a rejected trial leaves q's, which the next step
-        reuses) and Pinocchio's data need not be restored."""
+        reuses) and Pinocchio's data need not be restored. A held joint's column of the Jacobian
+        is zero (its step is then zero: the same step for the others as without the column)."""
         model, data, fid = self.model, self.data, self.flange
-        every = held is None or self.redundant is None  # every joint moves: no columns to pick
-        cols, lower, upper, at_lower, at_upper = self._limits_held if held is not None else self._limits_all
+        held_column = None if held is None or self.redundant is None else int(self.index[self.redundant])
+        lower, upper, at_lower, at_upper = self._limits
         q = np.minimum(np.maximum(q0, self._q_lower), self._q_upper)
         forward, update, log6 = pin.forwardKinematics, pin.updateFramePlacement, pin.log6
         forward(model, data, q)
@@ -651,10 +647,12 @@ class ArmKinematics:
                     and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 return q, 0.0, 0.0
             if J_q is None:
-                J_q = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
-            J = np.asfortranarray(J_q) if every else J_q[:, cols]  # (column-major, as the columns picked are: the same sums)
+                J_q = np.asfortranarray(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL))  # (column-major)
+                if held_column is not None:
+                    J_q[:, held_column] = 0.0
+            J = J_q
             dq = J.T @ LLT(_damped(J, damping)).solve(err)
-            qc = q if every else q[cols]
+            qc = q
             values = qc.tolist()
             if any(map(le, values, at_lower)) or any(map(ge, values, at_upper)):
                 for _ in range(3):  # joints at a limit that the step pushes further out are held
@@ -667,11 +665,7 @@ class ArmKinematics:
             norm2 = float(dq @ dq)
             if norm2 > MAX_STEP * MAX_STEP:
                 dq *= MAX_STEP / math.sqrt(norm2)
-            if every:
-                trial = np.minimum(np.maximum(qc + dq, lower), upper)
-            else:
-                trial = q.copy()
-                trial[cols] = np.minimum(np.maximum(qc + dq, lower), upper)
+            trial = np.minimum(np.maximum(qc + dq, lower), upper)
             forward(model, data, trial)
             trial_err = log6(update(model, data, fid).actInv(target)).vector
             t = trial_err.tolist()
