@@ -161,6 +161,7 @@ class ArmKinematics:
         self._failures: dict[tuple, IkResult] = {}
         self._last_start: tuple | None = None
         self._last_start_q: tuple | None = None
+        self._wanted_made: dict[tuple[int, bool], _Wanted] = {}
         self._frames: tuple | None = None
         self._shoulder, self._reach = self._reach_sphere()
         self._shoulder_list = self._shoulder.tolist()
@@ -337,12 +338,13 @@ class ArmKinematics:
         """Joints that put the control point at target: nearest the start for structFlag 0,
         else on the requested branch. The redundant joint is held at elbow (free: its start value).
         A failure is remembered: a program that asks again (a loop of tries) gets it at once."""
-        key = (target, tuple(start_deg), base, tool)
-        failed = self._failures.get(key)
-        if failed is not None:
-            return failed
+        if self._failures:  # (the key is hashed only when there is a failure to look up)
+            failed = self._failures.get((target, tuple(start_deg), base, tool))
+            if failed is not None:
+                return failed
         result = self._solve(target, start_deg, base, tool)
         if result.joints is None:
+            key = (target, tuple(start_deg), base, tool)
             if len(self._failures) >= FAILURES_REMEMBERED:
                 self._failures.pop(next(iter(self._failures)))
             self._failures[key] = result
@@ -449,7 +451,11 @@ class ArmKinematics:
         """What a structFlag asks for: its branch bits required, its label bits (which name
         no branch) preferred, not required; 0: the start's branch, nearest the start first."""
         given = flag or self._start_flag(start_deg)
-        return _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
+        key = (given, not flag)
+        wanted = self._wanted_made.get(key)
+        if wanted is None:  # (the same few recur: made once each)
+            wanted = self._wanted_made[key] = _Wanted(given & ~self.label_mask, ~self.label_mask, given, nearest=not flag)
+        return wanted
 
     def _flag_of_start(self, start: np.ndarray) -> int:
         """struct_flag of a configuration in radians, remembered for the last one (every solve
