@@ -10,7 +10,10 @@ with a 2 ms cycle:
   queues 16 linear moves of 30 mm back to back (the planner busy in the
   interpreter's process while the arm moves), also as a ratio to the cycle;
 - the CPU of holding still with the servo on, as a share of one core and per
-  cycle: both of mci's processes, read from /proc over a `wait` with the servo on.
+  cycle: both of mci's processes, read from /proc over a `wait` with the servo on;
+- the share of the CPU time the machine wanted that its host kept (steal, on a
+  virtual machine): a host that keeps a lot of it delays every process, the
+  control loop's and the servo bus's included, whatever their priority.
 
 Usage: python bench/control_loop.py [--hold SECONDS]
 """
@@ -114,15 +117,18 @@ def percentile(values: list[float], q: float) -> float:
 def measure(conn, port: str, profile: str, cycle: float, hold: float, folder: str) -> None:
     conn.send("times")
     conn.recv()  # forget what came before
+    before = _cpu_ticks()
     run_mci(MOVES, port, profile, folder)
     conn.send("times")
     times = conn.recv()
+    stolen = _stolen_share(before, _cpu_ticks())
     intervals = [(b - a) * 1000 for a, b in zip(times, times[1:])]
     cycle_ms = cycle * 1000
     median, p99, worst = statistics.median(intervals), percentile(intervals, 0.99), max(intervals)
     print(f"  16 linear moves of 30 mm, planned while the arm moves: {len(times)} goal writes")
     print(f"    interval between goal writes: median {median:.2f} ms ({median / cycle_ms:.2f}x the cycle), "
           f"p99 {p99:.2f} ms ({p99 / cycle_ms:.2f}x), max {worst:.2f} ms ({worst / cycle_ms:.2f}x)")
+    print(f"    the host kept {stolen * 100:.0f} % of the CPU time this machine's processes were ready for (steal)")
     share, per_cycle, interpreter = holding_still(conn, port, profile, hold, folder)
     print(f"    holding still with the servo on: the control loop {share * 100:.1f} % of one core, "
           f"{per_cycle * 1e6:.0f} us CPU per cycle ({per_cycle / cycle:.3f}x the cycle); "
@@ -178,6 +184,22 @@ def _cpu_seconds(pid: int) -> float:
     with open(f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def _cpu_ticks() -> tuple[int, int]:
+    """(busy, stolen) clock ticks of all CPUs so far, from /proc/stat: busy is user, nice,
+    system, irq and softirq time; stolen is the time a virtual machine's host ran something
+    else while one of its CPUs had work."""
+    with open("/proc/stat") as f:
+        fields = [int(x) for x in f.readline().split()[1:]]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = fields[:8]
+    return user + nice + system + irq + softirq, steal
+
+
+def _stolen_share(before: tuple[int, int], after: tuple[int, int]) -> float:
+    """The share of the CPU time wanted between two readings that the host did not give."""
+    busy, stolen = after[0] - before[0], after[1] - before[1]
+    return stolen / max(1, busy + stolen)
 
 
 def host_speed() -> float:
