@@ -252,3 +252,32 @@ def test_a_ctrl_c_while_the_record_takes_cycles_leaves_none_for_after_it_is_clos
     finally:
         controller.close()
     assert len(seen) >= 3
+
+
+def loop_scheduling(backend_name: str, profile_name: str, **options) -> tuple[int, int]:
+    """(scheduling policy, nice level) of the control loop's process on that backend."""
+    from mciscript.backends import open_backend
+    from mciscript.controller.loop import KernelClient
+    from mciscript.profile import load_profile
+
+    profile = load_profile(profile_name)
+    client = KernelClient(profile, lambda: open_backend(backend_name, profile, **options))
+    try:
+        return os.sched_getscheduler(client.pid), os.getpriority(os.PRIO_PROCESS, client.pid)
+    finally:
+        client.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getscheduler"), reason="no scheduling policies on this system")
+def test_a_real_arms_loop_runs_at_a_real_time_priority_and_a_simulators_does_not(bus):
+    """A real arm's loop gets SCHED_FIFO where the system allows it; the simulator's, which makes
+    up missed cycles in one long stretch of CPU, only nice -10 (it must not hold a core from a
+    real arm's loop)."""
+    servos, url = bus
+    privileged = os.geteuid() == 0  # else the system may refuse both, and the loop runs as it can
+    serial_policy, _ = loop_scheduling("serial", "crane_x7", port=url)
+    sim_policy, sim_nice = loop_scheduling("sim", "panda")
+    assert sim_policy == os.SCHED_OTHER
+    if privileged:
+        assert serial_policy == os.SCHED_FIFO
+        assert sim_nice == -10

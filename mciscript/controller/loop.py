@@ -421,7 +421,7 @@ def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> Non
         except BackendError as e:
             conn.send(("reply", 0, False, str(e)))
             return
-        _raise_priority()
+        _raise_priority(real_time=not getattr(backend, "physics_steps", False))
         loop = _Loop(MotionKernel(profile, backend), conn, parent)
         conn.send(("reply", 0, True, loop.t0))
         loop.run()
@@ -435,16 +435,22 @@ def _kernel_process(conn: Connection, profile, open_backend, parent: int) -> Non
         os._exit(code)
 
 
-def _raise_priority() -> None:
+def _raise_priority(real_time: bool) -> None:
     """Run before the interpreter's process and other programs when they want the CPU too, as far
     as the system allows: a real-time priority (SCHED_FIFO, as robot controllers run their loops),
     or else a higher nice level, or else the normal one (both need privileges). The loop sleeps
-    between cycles, and Linux keeps a share of each core for other processes all the same."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-        return
-    except (OSError, AttributeError):
-        pass
+    between cycles, and Linux keeps a share of each core for other processes all the same.
+
+    A loop that integrates physics (the simulator) takes the higher nice level only: when late it
+    runs every missed cycle at once (up to MAX_BACKLOG of physics), a stretch of CPU that at a
+    real-time priority would hold a core from everything else, other programs' real-time loops
+    (a real arm's) included; at nice -10 it still runs before the planner when both want a core."""
+    if real_time:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            return
+        except (OSError, AttributeError):
+            pass
     try:
         os.setpriority(os.PRIO_PROCESS, 0, -10)
     except OSError:
