@@ -22,9 +22,11 @@ class Backend:
     # kinematic one): on simulated time the cycles in which no motion starts or ends may then be
     # run at once, the trajectory evaluated where they end.
     needs_every_cycle = True
-    # True when the feedback of a cycle is read right after its setpoint went out (a real arm):
-    # it shows the arm answering the setpoint of the cycle before, which the tracking check uses.
-    feedback_lags_a_cycle = False
+    # How many cycles the feedback trails the setpoints, for the tracking check: 0, it is where
+    # this cycle's setpoint put it (the simulated backends); 1, it was read right after this
+    # cycle's setpoint went out, so the arm is anywhere between it and the one before; 2, it was
+    # read right after the last cycle's went out (a real arm: backends/serial.py).
+    feedback_lag = 0
 
     def __init__(self, profile):
         self.profile = profile

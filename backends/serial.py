@@ -166,14 +166,23 @@ class Bus:
 
     def sync_read(self, replies: dxl.SyncReadReplies, before: bytes = b"") -> list[tuple[int, bytes]]:
         """The SYNC_READ of replies: (error byte, data) of each servo, in order; `before`, packets
-        that have no answer (the goals), go out in the same write, just ahead of it. The lean path
-        of every cycle: one write, one read of the answers' exact size (it returns when they are
-        all in, or at the port's timeout) and one check of them. When the answers are anything
-        but the expected, `request` takes over with the bytes read: the full parser, the timeout,
-        the retries (of the SYNC_READ alone) and ServoTimeout, as for any request."""
+        that have no answer (the goals), go out in the same write, just ahead of it."""
+        return self.sync_read_answers(replies, self.send_sync_read(replies, before))
+
+    def send_sync_read(self, replies: dxl.SyncReadReplies, before: bytes = b"") -> float:
+        """Send the SYNC_READ of replies (after `before`, in the same write) and return when it
+        went out: its answers are to be taken with sync_read_answers before anything else is sent."""
         self.reader.clear()
         sent_at = time.monotonic()
         self.send_frame(before + replies.request_bytes)
+        return sent_at
+
+    def sync_read_answers(self, replies: dxl.SyncReadReplies, sent_at: float) -> list[tuple[int, bytes]]:
+        """The answers to the SYNC_READ sent at sent_at: (error byte, data) of each servo, in order.
+        The lean path of every cycle: one read of the answers' exact size (it returns when they
+        are all in, or at the port's timeout) and one check of them. When the answers are anything
+        but the expected, `request` takes over with the bytes read: the full parser, the timeout,
+        the retries (of the SYNC_READ alone) and ServoTimeout, as for any request."""
         data = self._read_answers(replies.size)
         answers = replies.parse(data)
         if answers is not None:
@@ -201,7 +210,10 @@ class Bus:
 
 class SerialBackend(Backend):
     name = "serial"
-    feedback_lags_a_cycle = True
+    # The feedback of a cycle is the answer to the SYNC_READ that went out with the cycle
+    # before's goals, taken at the start of this one: the answers have a whole cycle to come,
+    # so a slow bus (or a busy host) does not lengthen the cycle.
+    feedback_lag = 2
 
     def __init__(self, profile, port: str | None):
         super().__init__(profile)
@@ -215,6 +227,7 @@ class SerialBackend(Backend):
         self.ids = self.arm_ids + ([settings.gripper_id] if settings.gripper_id is not None else [])
         self._alarms: list[Alarm] = []
         self._torque = False
+        self._feedback_asked_at: float | None = None  # a SYNC_READ whose answers are still to be taken
         # The two packets of every cycle, laid out once (the goals of all servos, the feedback of all).
         self._feedback = dxl.SyncReadReplies(FEEDBACK_ADDRESS, FEEDBACK_LENGTH, self.ids)
         self._goal_frames = dxl.SyncWriteFrames(GOAL.address, GOAL.size, self.ids, signed=True)
@@ -300,11 +313,23 @@ class SerialBackend(Backend):
         s = self.settings
         return round(s.gripper_closed + (s.gripper_open - s.gripper_closed) * ratio / 100.0)
 
-    def _read_feedback(self, goals: bytes = b"") -> tuple[tuple[float, ...], float]:
-        """The arm's position now (the goals' frame sent first, in the same write); the last one
-        known when a servo does not answer (an alarm)."""
+    def _read_feedback(self) -> tuple[tuple[float, ...], float]:
+        """The arm's position now; the last one known when a servo does not answer (an alarm)."""
+        self._take_feedback()
+        return self._feedback_of(self.bus.send_sync_read(self._feedback))
+
+    def _take_feedback(self) -> None:
+        """Take the answers to the SYNC_READ sent last cycle, if one is outstanding: nothing else
+        may go on the bus before them."""
+        if self._feedback_asked_at is not None:
+            asked_at, self._feedback_asked_at = self._feedback_asked_at, None
+            self._joints, self._gripper = self._feedback_of(asked_at)
+
+    def _feedback_of(self, asked_at: float) -> tuple[tuple[float, ...], float]:
+        """The joints and gripper of the answers to the SYNC_READ sent at asked_at; the last
+        ones known when a servo does not answer (an alarm)."""
         try:
-            replies = self.bus.sync_read(self._feedback, goals)
+            replies = self.bus.sync_read_answers(self._feedback, asked_at)
         except ServoTimeout as e:
             names = ", ".join(self._name(i) for i in e.ids)
             self._raise(ALARM_NO_ANSWER, f"{names} does not answer (after {self.settings.retries} retries)")
@@ -350,6 +375,7 @@ class SerialBackend(Backend):
     # ---- the Backend interface -------------------------------------------------------------------
 
     def set_servo(self, on: bool):
+        self._take_feedback()
         if on:
             joints, gripper = self._read_feedback()
             goals = self._to_counts(joints)
@@ -373,8 +399,10 @@ class SerialBackend(Backend):
         self._goal_joints, self._goal_gripper = joints, gripper
 
     def step(self, dt: float) -> None:
-        """The cycle's SYNC_WRITE of the goals (with torque on) and SYNC_READ of the feedback,
-        both in one write to the port: on the wire they follow each other as they would anyway."""
+        """The cycle: take the feedback asked for last cycle, then send the SYNC_WRITE of the
+        goals (with torque on) and the SYNC_READ of the next feedback, both in one write to the
+        port (on the wire they follow each other as they would anyway)."""
+        self._take_feedback()
         frame = b""
         if self._torque:
             s = self.settings
@@ -382,7 +410,7 @@ class SerialBackend(Backend):
             if s.gripper_id is not None:
                 goals.append(self._gripper_counts(self._goal_gripper))
             frame = self._goal_frames.frame(goals)
-        self._joints, self._gripper = self._read_feedback(frame)
+        self._feedback_asked_at = self.bus.send_sync_read(self._feedback, frame)
 
     def feedback(self) -> tuple[tuple[float, ...], float]:
         return self._joints, self._gripper
@@ -393,6 +421,7 @@ class SerialBackend(Backend):
 
     def close(self) -> None:
         try:
+            self._take_feedback()
             if self.settings.on_exit == "torque_off":
                 self.bus.sync_write("Torque Enable", {i: 0 for i in self.ids})
         except BackendError:

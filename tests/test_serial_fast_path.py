@@ -324,8 +324,41 @@ def test_each_cycle_sends_the_goals_and_reads_the_arm(backend):
     assert servos[2]["Goal Position"] == 2048 + round(1.0 / (360 / 4096))
     assert servos[9]["Goal Position"] == round(1991 + (3072 - 1991) * 0.5)
     servos.advance(0.5)
+    backend.step(0.005)  # takes the answers asked for with the goals, before the arm moved
+    assert backend.feedback()[0][0] == pytest.approx(joints[0], abs=0.1)
     backend.step(0.005)
     assert backend.feedback()[0][0] == pytest.approx(target[0], abs=0.1)
+    assert backend.poll_alarms() == []
+
+
+def test_the_feedback_of_a_cycle_is_asked_for_with_the_goals_before(backend):
+    """A cycle takes the answers to the SYNC_READ that went out with the last cycle's goals,
+    then sends its own goals and SYNC_READ: the answers have a whole cycle to come."""
+    backend, servos = backend
+    heard = []
+    original = servos.receive
+    servos.receive = lambda data: heard.append(data) or original(data)
+    joints, _ = backend.feedback()
+    backend.command((joints[0] + 1.0,) + tuple(joints[1:]), 50.0)
+    backend.step(0.005)
+    [frame] = heard
+    kinds = [q.instruction for q in dxl_packets(frame)]
+    assert kinds == [p.SYNC_WRITE, p.SYNC_READ]
+    assert backend.bus.port.in_waiting > 0  # the answers wait for the next cycle
+    backend.step(0.005)
+    assert len(heard) == 2
+
+
+@pytest.mark.parametrize("then", ["servo off", "servo on"])
+def test_nothing_goes_on_the_bus_before_the_last_cycles_answers_are_taken(backend, then):
+    backend, servos = backend
+    backend.step(0.005)
+    sent_before = len(servos.received)
+    backend.set_servo(then == "servo on")
+    assert len(servos.received) > sent_before  # it did write something
+    assert backend.bus.port.in_waiting == 0 and backend.bus.crc_errors == 0
+    backend.step(0.005)
+    backend.step(0.005)
     assert backend.poll_alarms() == []
 
 
@@ -334,6 +367,7 @@ def test_a_reply_without_its_data_in_a_cycle_is_an_alarm_naming_the_servo(backen
     answer_of(servos, 7, lambda q: p.status(7, q.error, q.params[:4]))
     before = backend.feedback()
     backend.step(0.005)
+    backend.step(0.005)  # the answers of the cycle before
     assert [a.description for a in backend.poll_alarms()] == ["servo 7 (J6) sent 4 bytes of data where 10 were asked for"]
     assert backend.feedback() == before  # the last position known
 
@@ -344,6 +378,7 @@ def test_a_stuffed_reply_in_a_cycle_reads_as_any_other(backend):
     answer_of(servos, 4, lambda q: p.status(4, q.error, q.params[:2] + bytes.fromhex("FF FF FD 00") + q.params[6:]))
     want = backend.feedback()
     backend.step(0.005)
+    backend.step(0.005)  # the answers of the cycle before
     assert backend.feedback()[0] == pytest.approx(want[0], abs=0.1)
     assert backend.poll_alarms() == [] and backend.bus.crc_errors == 0
 
@@ -352,5 +387,6 @@ def test_the_alert_bit_in_a_cycle_reads_the_hardware_error(backend):
     backend, servos = backend
     servos[6].inject_hardware_error(1 << 2)  # overheating, on J5's servo
     backend.step(0.005)
+    backend.step(0.005)  # the answers of the cycle before
     [alarm] = backend.poll_alarms()
     assert "servo 6 (J5) reports a hardware error" in alarm.description and "overheat" in alarm.description.lower()

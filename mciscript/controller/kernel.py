@@ -63,6 +63,10 @@ class MotionKernel:
         self.on_cycle: Callable[[], None] | None = None
         self.on_motion_start: Callable[[], None] | None = None
         self.observed: Callable[[], bool] = lambda: True
+        # The setpoints of the last cycles, newest last, when the feedback trails them (the
+        # tracking check compares it with those it may be answering).
+        self._lag = backend.feedback_lag
+        self._recent = deque((self.setpoint,) * (self._lag + 1), maxlen=self._lag + 1)
 
     # ---- time ---------------------------------------------------------------------------------
 
@@ -134,7 +138,6 @@ class MotionKernel:
 
     def run_cycle(self, dt: float) -> None:
         """One control cycle, dt after the last: advance the motion, command the backend, read it back."""
-        previous = self.setpoint
         active = self.active
         if active is None and self.queue and not self.paused and self.servo_on and not self.alarms:
             active = self.active = self.queue.popleft()
@@ -150,6 +153,8 @@ class MotionKernel:
             else:
                 self.setpoint = active.advance(dt)
         self.backend.command(self.setpoint, self.gripper_setpoint)
+        if self._lag:
+            self._recent.append(self.setpoint)
         self.backend.step(dt)
         self.joints, self.gripper = self.backend.feedback()
         if active is not None:
@@ -162,19 +167,21 @@ class MotionKernel:
                     self.backend.set_servo(False)
         for alarm in self.backend.poll_alarms():
             self.raise_alarm(alarm)
-        self._check_tracking(previous)
+        self._check_tracking()
         if self.on_cycle is not None:
             self.on_cycle()
 
-    def _check_tracking(self, previous: tuple[float, ...]) -> None:
+    def _check_tracking(self) -> None:
         """An arm that lags its setpoint by more than the profile's bound raises an alarm.
 
-        On a real arm (feedback_lags_a_cycle) a reading taken right after a setpoint went out may
-        show the arm anywhere between that setpoint and the one before, depending on how soon
-        it came: the error is the distance from that span. Elsewhere it is from the setpoint."""
+        A reading taken right after a setpoint went out (the backend's feedback_lag cycles ago)
+        may show the arm anywhere between that setpoint and the one before, depending on how
+        soon it came: the error is the distance from that span. With no lag it is from the
+        setpoint."""
         bound = self.profile.planner.tracking_error_limit
-        if self.backend.feedback_lags_a_cycle:
-            errors = [_outside(q, a, b) for q, a, b in zip(self.joints, previous, self.setpoint)]
+        if self._lag:
+            recent = self._recent
+            errors = [_outside(q, a, b) for q, a, b in zip(self.joints, recent[0], recent[1])]
         else:
             errors = [abs(a - b) for a, b in zip(self.joints, self.setpoint)]
         worst = max(errors)
@@ -234,9 +241,15 @@ class MotionKernel:
         self.queue.clear()
         self.active = None
         self.paused = False
-        self.setpoint = tuple(self.joints)
+        self._hold(tuple(self.joints))
         self.gripper_setpoint = self.gripper
         self.alarms.append(alarm)
+
+    def _hold(self, joints: tuple[float, ...]) -> None:
+        """Make joints the setpoint outside a cycle (the arm is told to stay where it is): the
+        tracking check's earlier setpoints are forgotten."""
+        self.setpoint = joints
+        self._recent.extend((joints,) * len(self._recent))
 
     def clear_alarms(self) -> None:
         self.alarms.clear()
@@ -270,7 +283,7 @@ class MotionKernel:
         if on:
             hold = self.backend.set_servo(True)
             if hold is not None:  # a real arm: hold where it is, not where it was last told to be
-                self.setpoint = tuple(hold)
+                self._hold(tuple(hold))
             self.servo_on = True
             self.servo_off_pending = False
             return
