@@ -52,14 +52,15 @@ class ChordBounds:
         # |∂ column_j / ∂q_i| <= sqrt(min(L_i, L_j)² + 1) (its linear and angular parts);
         # w_i bounds the Frobenius norm of ∂J/∂q_i over the columns kept.
         self.drift_weights = [float(v) for v in np.sqrt((flange[:, columns] ** 2 + 1.0).sum(axis=1))]
+        self.order = _chain_order(len(self.lengths))
 
     def deviation(self, dq, turn: float, a: SampleFacts, b: SampleFacts) -> tuple[float, float]:
         """How far the control point (m) and the orientation (rad) can be from the path between
         samples a and b: the step's turns dq, the slerp's turn `turn` (rad) between them."""
         turns = [abs(v) for v in dq]
         s = sum(turns)
-        dq = np.asarray(dq)
-        (pa, ma), (pb, mb) = curvatures(dq, a), curvatures(dq, b)
+        products = _turn_products(np.asarray(dq), self.order)  # (shared by both samples)
+        (pa, ma), (pb, mb) = _curvatures(products, a), _curvatures(products, b)
         distances = self.step_distances(turns, a.distances, b.distances)
         # |p''| all along: by the distances alone, or exactly at the samples and within |p'''| between.
         acceleration = min(moment(turns, distances, 2), (pa + pb + moment(turns, distances, 3)) / 2.0)
@@ -107,15 +108,30 @@ def curvatures(dq: np.ndarray, facts: SampleFacts) -> tuple[float, float]:
     + Δq_j ω_j): p'' = Σ_j c_j × v_j (v_j the linear part of joint j's column at the control
     point), and f'' = M f with M = Σ_j [c_j]× [ω_j]× = Σ_j (ω_j c_jᵀ - (c_j · ω_j) I), |M f| <= |M|
     (Frobenius)."""
-    turns = facts.angular * dq  # Δq_i ω_i, column by column
-    c = (2.0 * (np.cumsum(turns, axis=1) - turns) + turns) * dq
-    p = np.cross(c, facts.linear, axis=0).sum(axis=1)
-    m = facts.angular @ c.T
-    m -= float(np.einsum("ij,ij->", c, facts.angular)) * _EYE3
-    return math.sqrt(float(p @ p)), math.sqrt(float(np.einsum("ij,ij->", m, m)))
+    return _curvatures(_turn_products(np.asarray(dq), _chain_order(len(dq))), facts)
 
 
-_EYE3 = np.eye(3)
+def _chain_order(n: int) -> np.ndarray:
+    """W with W_ij = 2 for i < j, 1 for i = j, 0 below: c_j = Σ_i ω_i W_ij Δq_i Δq_j."""
+    return 2.0 * np.triu(np.ones((n, n)), 1) + np.eye(n)
+
+
+def _turn_products(dq: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """W_ij Δq_i Δq_j: the c_j of curvatures are the axes times this (c = Ω K)."""
+    return np.multiply.outer(dq, dq) * order
+
+
+def _curvatures(products: np.ndarray, facts: SampleFacts) -> tuple[float, float]:
+    """curvatures from the step's turn products, in three small matrix products (numpy's cross
+    product of 3 x n arrays cost ten times as much): with c = Ω K and G = c Vᵀ, p'' is the axial
+    vector of G - Gᵀ; with A = Ω cᵀ, M = A - tr(A) I and |M|² = |A|² + tr(A)². (ndarray.dot: a
+    third of the @ operator's overhead on arrays this small.)"""
+    c = facts.angular.dot(products)
+    (g00, g01, g02), (g10, g11, g12), (g20, g21, g22) = c.dot(facts.linear.T).tolist()
+    a = c.dot(facts.angular.T).ravel().tolist()  # Aᵀ: the same norm and trace
+    trace = a[0] + a[4] + a[8]
+    p2 = (g12 - g21) ** 2 + (g20 - g02) ** 2 + (g01 - g10) ** 2
+    return math.sqrt(p2), math.sqrt(sum(v * v for v in a) + trace * trace)
 
 
 def manipulability_floor(singular_values, drift: float) -> float:

@@ -445,7 +445,8 @@ class _LineWalk:
         if math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
             self.columns = self.kin._columns_held if self.kin.redundant is not None else self.kin._columns_all
             tool_length = float(np.linalg.norm(tool.translation))
-            self.tool_offset = tool.translation.reshape(3, 1)  # the control point in the flange's frame (m)
+            # A column's linear part at the control point (t in the flange's frame, m): v + ω × t = [I | -[t]×] J.
+            self.to_control_point = np.hstack((np.eye(3), -pin.skew(tool.translation)))
             self.bounds = planner.chord_bounds(tool_length, self.columns)
         if self.bounds is not None:
             # IK's own tolerance at the samples, on the control point (its rotation moves the tool's tip)
@@ -548,12 +549,12 @@ class _LineWalk:
 
     def _jacobian_facts(self, jacobian: np.ndarray) -> SampleFacts:
         """What the bounds need of a sample's flange Jacobian (LOCAL)."""
-        held = jacobian[:, self.columns]
+        held = jacobian.take(self.columns, axis=1)  # (take: a quarter of fancy indexing's time)
         # (the eigenvalues of J Jᵀ are the squared singular values; this is 2x faster than an SVD)
         values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held @ held.T).eigenvalues().tolist()]
-        linear, angular = jacobian[:3], jacobian[3:]
-        distances = np.sqrt(np.einsum("ij,ij->j", linear, linear)).tolist()
-        return SampleFacts(values, distances, linear + np.cross(angular, self.tool_offset, axis=0), angular)
+        linear = jacobian[:3]
+        distances = np.sqrt((linear * linear).sum(axis=0)).tolist()
+        return SampleFacts(values, distances, self.to_control_point @ jacobian, jacobian[3:])
 
     def _facts_at(self, k: int, joints):
         _, flange, elbow = self._pose_at(k)
