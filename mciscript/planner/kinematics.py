@@ -532,19 +532,21 @@ class ArmKinematics:
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         for _ in range(NEWTON_ITERATIONS + 1):
             pin.computeJointJacobians(model, data, q)  # (and the joints' placements)
-            pin.updateFramePlacement(model, data, fid)
+            placement = pin.updateFramePlacement(model, data, fid)  # (data.oMf[fid], without the lookup)
             full = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
-            J = full[:, cols]
-            err = pin.log6(data.oMf[fid].actInv(flange_target)).vector
-            if float(err[:3] @ err[:3]) < position_tolerance and float(err[3:] @ err[3:]) < rotation_tolerance:
+            J = full.take(cols, axis=1)  # (the columns, in a quarter of fancy indexing's time)
+            err = pin.log6(placement.actInv(flange_target)).vector
+            e = err.tolist()
+            if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < position_tolerance
+                    and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 if polish:
                     polish = False
-                    q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
+                    q[cols] += _newton_step(J, err)
                     continue
                 if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
                     return None
                 return tuple(np.degrees(q[self.index]).tolist()), full
-            q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
+            q[cols] += _newton_step(J, err)
         return None
 
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
@@ -663,6 +665,15 @@ def _damped(J: np.ndarray, damping: float) -> np.ndarray:
     A = J @ J.T
     A.flat[::7] += damping
     return A
+
+
+def _newton_step(J: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """Jᵀ (J Jᵀ + NEWTON_DAMPING I)⁻¹ err. (ndarray.dot: a third of the @ operator's overhead
+    on 6 x 6 arrays, the same products.)"""
+    return J.T.dot(LLT(J.dot(J.T) + _NEWTON_DIAGONAL).solve(err))
+
+
+_NEWTON_DIAGONAL = NEWTON_DAMPING * np.eye(6)
 
 
 def _into_limits(q: list, lower, upper) -> list | None:
