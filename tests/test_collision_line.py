@@ -1,7 +1,8 @@
 """The collision pre-flight of a PTP move (one straight line in joint space) has a path of its own
 in planner/collision.py; on random moves, many refused, it must give exactly what the general
 walk gives for the same line as a path of two samples: the same refusal (where, which pair, the
-distance, to the last bit) or the same acceptance.
+distance, to the last bit) or the same acceptance. A sampled path (a linear or circular move's
+knots) is given the same kind of proof before its walk: with it, the same verdicts as without.
 
 Coal warm-starts each pair's distance query from that pair's last one (Pinocchio turns it on),
 so a distance's last digits depend on what was checked before: the two ways are compared on two
@@ -58,6 +59,7 @@ def test_a_joint_move_is_walked_as_the_general_walk_walks_it(scene):
     """The line's own walk (the proof switched off): bitwise what the general walk gives."""
     profile, model, reference = scene
     model._line_clear = lambda line, travel: False
+    reference._path_clear = lambda path: False  # (the general walk's own proof, off too)
     try:
         refused = 0
         for a, b in moves(profile, 11):
@@ -65,7 +67,7 @@ def test_a_joint_move_is_walked_as_the_general_walk_walks_it(scene):
             assert line == outcome(reference, SampledPath((a, b))), (a, b)
             refused += line is not None
     finally:
-        del model._line_clear
+        del model._line_clear, reference._path_clear
     assert 5 <= refused <= 95  # both kinds are compared
 
 
@@ -108,3 +110,42 @@ def test_the_proof_leaves_out_only_a_turn_that_moves_nothing_nearer_the_floor(sc
     for a, _ in random_moves(profile, 20, rng):
         turned = (a[0] + rng.uniform(-90.0, 90.0),) + a[1:]
         assert model.distances(turned)[with_floor] == pytest.approx(model.distances(a)[with_floor], abs=1e-9)
+
+
+def sampled_paths(profile, seed: int):
+    """Random bent paths of 2 to 11 knots at uneven s, short and long (some already in contact)."""
+    rng = np.random.default_rng(seed)
+    for spread in (2.0, 5.0, 15.0, 40.0):
+        for a, b in random_moves(profile, 25, rng, spread):
+            s = np.sort(np.concatenate([[0.0, 1.0], rng.random(int(rng.integers(0, 10)))]))
+            a, b = np.array(a), np.array(b)
+            bend = (rng.random(len(a)) - 0.5) * spread * 0.2
+            yield SampledPath(tuple(tuple(a + u * (b - a) + np.sin(np.pi * u) * bend) for u in s), tuple(s))
+
+
+def test_the_proof_that_a_sampled_path_is_clear_changes_no_refusal(scene):
+    """A sampled path with the proof, and walked without it: the same paths accepted and refused,
+    a refusal naming the same pair at the same place; the proof clears paths without the walk.
+    (As for a joint move, the pairs' warm starts differ after a path the proof clears: the
+    distances may differ in digits far below those a message shows.)"""
+    profile, model, reference = scene
+    reference._path_clear = lambda path: False
+    proofs = []
+    prove = model._path_clear
+    model._path_clear = lambda path: proofs.append(prove(path)) or proofs[-1]
+    try:
+        refused = 0
+        for path in sampled_paths(profile, 14):
+            mine, theirs = outcome(model, path), outcome(reference, path)
+            if isinstance(theirs, Collision):
+                assert isinstance(mine, Collision), path
+                assert (mine.first, mine.second, mine.margin) == (theirs.first, theirs.second, theirs.margin)
+                assert mine.s == pytest.approx(theirs.s, abs=1e-7)
+                assert mine.distance == pytest.approx(theirs.distance, abs=1e-5)
+                refused += 1
+            else:
+                assert mine == theirs, path
+    finally:
+        del model._path_clear, reference._path_clear
+    assert 5 <= refused <= 95  # both kinds are compared
+    assert sum(proofs) >= 10  # and the proof clears paths

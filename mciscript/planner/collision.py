@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import coal
@@ -222,13 +223,38 @@ class CollisionModel:
         if getattr(path, "samples", None) is None:  # a JointPath: one straight line
             return self._check_line(path.start, path.end)
         knots = _knots(path)
-        positions = np.array([s for s, _ in knots])
         joints = np.radians(np.array([q for _, q in knots]))
+        self._place_rad(self._walk_queries, joints[0].tolist())  # as _distances_at(joints, 0, 0.0)
+        d = [r.min_distance for r in self._results]
+        path_knots = self._knots_checked(knots, joints, d)
+        if not path_knots.active or self._path_clear(path_knots):
+            return None
+        return self._walk_path(knots, joints, np.array(d))
+
+    def _knots_checked(self, knots, joints: np.ndarray, d: list[float]) -> _Knots:
+        """The path for the proof, with the general walk's broad phase (in plain floats; its
+        travel bounds summed over the pieces at once: the same up to rounding, a bound either
+        way)."""
+        turned = abs(joints[1:] - joints[:-1])
+        total = turned.sum(axis=0)
+        travel = total.dot(self._joint_reach).tolist()
+        margin, limit, active = self.margin, [], []
+        for p, (v, t) in enumerate(zip(d, travel)):
+            here = v - START_TOLERANCE  # already closer at the start: no closer
+            if here > margin:
+                here = margin
+            limit.append(here)
+            if v - t <= here + RESOLUTION:
+                active.append(p)
+        return _Knots([s for s, _ in knots], joints, turned, self._proof_reach, total.dot(self._proof_reach).tolist(),
+                      travel, d, limit, active)
+
+    def _walk_path(self, knots, joints: np.ndarray, d: np.ndarray) -> Collision | None:
+        """The general walk of a path from its start's distances d (already computed)."""
+        positions = np.array([s for s, _ in knots])
         # travel[k, p]: how far pair p can have moved towards each other from the start to knot k (m).
         steps = np.abs(np.diff(joints, axis=0)) @ self._joint_reach
         travel = np.vstack([np.zeros(len(self.pairs)), np.cumsum(steps, axis=0)])
-        segment, f = 0, 0.0  # where along the path: a fraction f of the segment from knot `segment`
-        d = self._distances_at(joints, segment, f)
         limit = np.minimum(self.margin, d - START_TOLERANCE)  # already closer at the start: no closer
         # Broad phase: a pair whose clearance at the start exceeds all it can travel along the
         # path stays clear throughout and never limits a step (its reach is past the end); it is
@@ -323,17 +349,32 @@ class CollisionModel:
         raise OverflowError(f"the path needs more than {MAX_CHECKS} collision checks")
 
     def _line_clear(self, line: _Line, travel: list[float]) -> bool:
-        """A proof that no pair the broad phase left comes within its limit anywhere on the line.
-        Along the line a pair's distance changes by at most its travel bound times the fraction
-        of the line moved, so between two points a and b it stays above
-        (d_a + d_b - travel * (b - a)) / 2; a pair that neither the start's distance alone nor
-        this from the line's ends clears is looked at in the middle of the piece, up to
-        PROOF_HALVINGS times. travel: per pair, the
-        bound for the whole line (_proof_reach's, at most the walk's). Every distance counts
-        PROOF_SLACK less than computed, and a pair is cleared only above zero, not only above
-        its limit: so every distance the walk would compute is above its limit, and the walk,
-        whose steps are at least RESOLUTION of travel, ends within MAX_CHECKS: True means it
-        would accept the line. False: not proven (the walk decides)."""
+        """_proven_clear for one straight line in joint space (a PTP move): between two fractions
+        a and b of the line a pair's travel bound is its bound for the whole line (travel: per
+        pair, _proof_reach's, at most the walk's) times b - a."""
+        return self._proven_clear(line, travel, lambda p, a, b: travel[p] * (b - a))
+
+    def _path_clear(self, path: _Knots) -> bool:
+        """_proven_clear for a path of straight lines between knots (a linear or circular move's
+        samples): a pair's travel bound between two points is the sum of its bounds over the
+        pieces between them (path.proof_travel). The walk's steps may each be limited by another
+        pair, each step a pair's RESOLUTION of travel at least: the active pairs' travel bounds,
+        added up, bound how many steps it takes."""
+        if sum(path.travel[p] for p in path.active) > PROOF_MAX_TRAVEL:
+            return False
+        return self._proven_clear(path, path.proof_total, path.proof_travel)
+
+    def _proven_clear(self, line, travel: list[float], between) -> bool:
+        """A proof that no pair the broad phase left comes within its limit anywhere on the line
+        (a _Line or _Knots). Along it a pair's distance changes by at most its travel bound over
+        the part moved, between(p, a, b) from a to b (fractions, or s), so between two points a and
+        b it stays above (d_a + d_b - between(p, a, b)) / 2; a pair that neither the start's
+        distance alone (travel: per pair, the bound over the whole line) nor this from the line's
+        ends clears is looked at in the middle of the piece, up to PROOF_HALVINGS times. Every
+        distance counts PROOF_SLACK less than computed, and a pair is cleared only above zero,
+        not only above its limit: so every distance the walk would compute is above its limit,
+        and the walk, whose steps are at least RESOLUTION of travel, ends within MAX_CHECKS: True
+        means it would accept the line. False: not proven (the walk decides)."""
         d, limit, walk_travel = line.d, line.limit, line.travel
         need = [0.0] * len(d)
         pairs = []  # those the start's distance alone does not clear
@@ -348,14 +389,12 @@ class CollisionModel:
         if not pairs:
             return True
         end = self._proof_distances(line.end, pairs)
-        return self._piece_clear(line, travel, need, 0.0, d, 1.0, end, pairs, PROOF_HALVINGS)
+        return self._piece_clear(line, between, need, 0.0, d, 1.0, end, pairs, PROOF_HALVINGS)
 
-    def _piece_clear(self, line: _Line, travel: list[float], need: list[float], a: float, da: list[float], b: float,
+    def _piece_clear(self, line, between, need: list[float], a: float, da: list[float], b: float,
                      db: list[float], pairs: list[int], halvings: int) -> bool:
-        """_line_clear on the piece of the line from fraction a to b, with the pairs' distances
-        there."""
-        span = b - a
-        left = [p for p in pairs if not (da[p] + db[p] - travel[p] * span) / 2.0 > need[p]]
+        """_proven_clear on the piece of the line from a to b, with the pairs' distances there."""
+        left = [p for p in pairs if not (da[p] + db[p] - between(p, a, b)) / 2.0 > need[p]]
         if not left:
             return True
         if not halvings:
@@ -364,8 +403,8 @@ class CollisionModel:
         dm = self._proof_distances(line.at(m), left)
         if not all(dm[p] > need[p] for p in left):
             return False
-        return (self._piece_clear(line, travel, need, a, da, m, dm, left, halvings - 1)
-                and self._piece_clear(line, travel, need, m, dm, b, db, left, halvings - 1))
+        return (self._piece_clear(line, between, need, a, da, m, dm, left, halvings - 1)
+                and self._piece_clear(line, between, need, m, dm, b, db, left, halvings - 1))
 
     def _proof_distances(self, joints_rad: list[float], pairs: list[int]) -> list[float]:
         """The distances of these pairs at a configuration (radians), by pair index (the others NaN)."""
@@ -432,6 +471,50 @@ class _Line:
     def at(self, f: float) -> list[float]:
         """The joints a fraction f along (as the general walk's _place computes them)."""
         return [a + f * (b - a) for a, b in zip(self.start, self.end)]
+
+
+class _Knots:
+    """A path of straight lines in joint space being checked (paths.SampledPath): the knots' s and
+    joints (radians); per pair the proof's and the walk's travel bounds over the whole path, the
+    distance at the start and the limit (m); the pairs the broad phase left. A pair's proof travel
+    bound from the start to each knot is computed when the proof first needs it."""
+
+    def __init__(self, positions, joints: np.ndarray, turned: np.ndarray, proof_reach: np.ndarray,
+                 proof_total: list[float], travel, d, limit, active):
+        self.positions, self._joints, self._turned, self._proof_reach = positions, joints, turned, proof_reach
+        self.proof_total, self.travel, self.d, self.limit, self.active = proof_total, travel, d, limit, active
+        self._rows: list[list[float]] | None = None
+        self._knot_proof: list[list[float]] | None = None
+
+    @property
+    def end(self) -> list[float]:
+        return self._joints[-1].tolist()
+
+    def _piece(self, s: float) -> tuple[int, float]:
+        """The piece that s is on, and how far along it."""
+        k = min(max(bisect_right(self.positions, s) - 1, 0), len(self.positions) - 2)
+        a, b = self.positions[k], self.positions[k + 1]
+        return k, (s - a) / (b - a)
+
+    def at(self, s: float) -> list[float]:
+        if self._rows is None:
+            self._rows = self._joints.tolist()
+        k, f = self._piece(s)
+        return [a + f * (b - a) for a, b in zip(self._rows[k], self._rows[k + 1])]
+
+    def proof_travel(self, p: int, a: float, b: float) -> float:
+        """Pair p's proof travel bound from s = a to s = b."""
+        if self._knot_proof is None:
+            steps = (self._turned @ self._proof_reach).tolist()
+            self._knot_proof = knot = [[0.0] * len(self.d)]
+            for row in steps:
+                knot.append([t + v for t, v in zip(knot[-1], row)])
+        return self._proof_at(p, b) - self._proof_at(p, a)
+
+    def _proof_at(self, p: int, s: float) -> float:
+        k, f = self._piece(s)
+        t0, t1 = self._knot_proof[k][p], self._knot_proof[k + 1][p]
+        return t0 + f * (t1 - t0)
 
 
 def _advance_line(f: float, travel: list[float], d: list[float], limit: list[float], active: list[int]) -> float | None:
