@@ -61,9 +61,9 @@ class ChordBounds:
         s = sum(turns)
         products = _turn_products(np.asarray(dq), self.order)  # (shared by both samples)
         (pa, ma), (pb, mb) = _curvatures(products, a), _curvatures(products, b)
-        distances = self.step_distances(turns, a.distances, b.distances)
+        second, third = second_and_third_moments(turns, self.step_distances(turns, a.distances, b.distances))
         # |p''| all along: by the distances alone, or exactly at the samples and within |p'''| between.
-        acceleration = min(moment(turns, distances, 2), (pa + pb + moment(turns, distances, 3)) / 2.0)
+        acceleration = min(second, (pa + pb + third) / 2.0)
         # |f''| of any unit vector f fixed in the hand: its distance from every axis is at most 1.
         spread = min(s * s, (ma + mb + s**3) / 2.0)
         # f is within spread / 8 of the chord, the slerp's g within turn² / 8 of the same chord,
@@ -100,6 +100,17 @@ def moment(turns, distances, order: int) -> float:
         bound += (upto**order - before**order) * r
         before = upto
     return bound
+
+
+def second_and_third_moments(turns, distances) -> tuple[float, float]:
+    """moment of order 2 and of order 3, in one pass (the same sums)."""
+    second = third = before = 0.0
+    for turn, r in zip(turns, distances):
+        upto = before + turn
+        second += (upto**2 - before**2) * r
+        third += (upto**3 - before**3) * r
+        before = upto
+    return second, third
 
 
 def curvatures(dq: np.ndarray, facts: SampleFacts) -> tuple[float, float]:

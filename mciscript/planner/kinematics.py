@@ -149,6 +149,8 @@ class ArmKinematics:
         self._q_lower = np.full(self.model.nq, -np.inf)
         self._q_upper = np.full(self.model.nq, np.inf)
         self._q_lower[self.index], self._q_upper[self.index] = self.lower, self.upper
+        # Pinocchio's q is the profile's joints in order (every shipped arm): no reordering needed.
+        self._q_is_joints = self.index.tolist() == list(range(self.model.nq))
         self._columns_all = self._free_columns(False)
         self._columns_held = self._free_columns(True)
         self._tables: dict[int, _SeedTable] = {}
@@ -523,7 +525,7 @@ class ArmKinematics:
         step, or track_flange. polish: one more step once within the tolerance (the end of a
         path, whose pose the program reads back, lands on its target to rounding)."""
         model, data, fid = self.model, self.data, self.flange
-        q = self._q(guess_deg)
+        q = np.radians(guess_deg) if self._q_is_joints else self._q(guess_deg)
         cols = self._columns_all
         if self.redundant is not None:
             if elbow is not None:
@@ -545,7 +547,7 @@ class ArmKinematics:
                     continue
                 if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
                     return None
-                return tuple(np.degrees(q[self.index]).tolist()), full
+                return tuple(np.degrees(q if self._q_is_joints else q[self.index]).tolist()), full
             q[cols] += _newton_step(J, err)
         return None
 

@@ -8,6 +8,7 @@ of the VALUE_ERR the command returns: what is wrong and where along the path
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -433,8 +434,7 @@ class _LineWalk:
         self.ra = np.array(start_pose.rotation)
         self.turn = pin.log3(self.ra.T @ np.array(end.rotation))
         self.base = to_se3(settings.base_offset)
-        tool = to_se3(settings.control_point_offset)
-        self.tool_inverse = tool.inverse()
+        tool_length, self.tool_inverse, to_control_point = _tool_facts(settings.control_point_offset)
         self.joint_limits = settings.soft_limit_joint
         self.min_manipulability = planner.profile.planner.min_manipulability
         self.box_failure = self._first_box_failure(start_pose.translation, settings.soft_limit_cartesian)
@@ -444,9 +444,7 @@ class _LineWalk:
         self.bounds = None
         if math.isfinite(self.speed) and not grid:  # (an elbow-only move is paced by its samples)
             self.columns = self.kin._columns_held if self.kin.redundant is not None else self.kin._columns_all
-            tool_length = float(np.linalg.norm(tool.translation))
-            # A column's linear part at the control point (t in the flange's frame, m): v + ω × t = [I | -[t]×] J.
-            self.to_control_point = np.hstack((np.eye(3), -pin.skew(tool.translation)))
+            self.to_control_point = to_control_point
             self.bounds = planner.chord_bounds(tool_length, self.columns)
         if self.bounds is not None:
             # IK's own tolerance at the samples, on the control point (its rotation moves the tool's tip)
@@ -551,10 +549,10 @@ class _LineWalk:
         """What the bounds need of a sample's flange Jacobian (LOCAL)."""
         held = jacobian.take(self.columns, axis=1)  # (take: a quarter of fancy indexing's time)
         # (the eigenvalues of J Jᵀ are the squared singular values; this is 2x faster than an SVD)
-        values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held @ held.T).eigenvalues().tolist()]
+        values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held.dot(held.T)).eigenvalues().tolist()]
         linear = jacobian[:3]
         distances = np.sqrt((linear * linear).sum(axis=0)).tolist()
-        return SampleFacts(values, distances, self.to_control_point @ jacobian, jacobian[3:])
+        return SampleFacts(values, distances, self.to_control_point.dot(jacobian), jacobian[3:])
 
     def _facts_at(self, k: int, joints):
         _, flange, elbow = self._pose_at(k)
@@ -573,7 +571,7 @@ class _LineWalk:
             return None
         joints, jacobian = found
         turns = [b - a for a, b in zip(previous, joints)]
-        widest = max(abs(t) for t in turns)
+        widest = max(map(abs, turns))
         if widest > MAX_JOINT_JUMP:
             return None
         pace = self.n / steps * self.speed
@@ -596,6 +594,17 @@ class _LineWalk:
             return None
         room = 0.95 * math.sqrt(min(LINE_TOLERANCE_MM / position, LINE_TOLERANCE_DEGREES / orientation))
         return joints, new_facts, room
+
+
+@functools.lru_cache(maxsize=16)
+def _tool_facts(control_point_offset: HgMatrix) -> tuple[float, pin.SE3, np.ndarray]:
+    """For a control point offset: its distance from the flange (m), the inverse of its SE3, and
+    [I | -[t]×], which takes a flange Jacobian's column (LOCAL) to its linear part at the control
+    point (t in the flange's frame, m): v + ω × t. (Kept: every linear move asks for them.)"""
+    tool = to_se3(control_point_offset)
+    to_control_point = np.hstack((np.eye(3), -pin.skew(tool.translation)))
+    to_control_point.flags.writeable = False
+    return float(np.linalg.norm(tool.translation)), tool.inverse(), to_control_point
 
 
 def _extrapolate(samples, grid, m: int) -> tuple[float, ...]:
@@ -640,12 +649,12 @@ class StraightLine:
     kind = "linear"  # for messages: "the linear path", "a linear move"
     noun = "straight line"
 
-    @property
+    @functools.cached_property  # (asked for by the planner and the walk)
     def length(self) -> float:
         """mm"""
         return math.dist(self.start.translation, self.end.translation)
 
-    @property
+    @functools.cached_property
     def angle(self) -> float:
         """degrees the orientation turns"""
         return _rotation_angle(self.start, self.end)
