@@ -38,6 +38,7 @@ class SampleFacts(NamedTuple):
     distances: list  # the flange origin's distance from each joint's axis (m)
     linear: np.ndarray  # (3, n): each joint's column, linear part, at the control point
     angular: np.ndarray  # (3, n): each joint's axis
+    both: np.ndarray | None = None  # (n, 6): the columns' linear parts and axes, side by side
 
 
 class ChordBounds:
@@ -138,8 +139,13 @@ def _curvatures(products: np.ndarray, facts: SampleFacts) -> tuple[float, float]
     vector of G - Gᵀ; with A = Ω cᵀ, M = A - tr(A) I and |M|² = |A|² + tr(A)². (ndarray.dot: a
     third of the @ operator's overhead on arrays this small.)"""
     c = facts.angular.dot(products)
-    (g00, g01, g02), (g10, g11, g12), (g20, g21, g22) = c.dot(facts.linear.T).tolist()
-    a = c.dot(facts.angular.T).ravel().tolist()  # Aᵀ: the same norm and trace
+    if facts.both is None:
+        g, a = c.dot(facts.linear.T).tolist(), c.dot(facts.angular.T).ravel().tolist()
+    else:
+        rows = c.dot(facts.both).tolist()  # G and Aᵀ side by side
+        g, a = [row[:3] for row in rows], rows[0][3:] + rows[1][3:] + rows[2][3:]
+    (g00, g01, g02), (g10, g11, g12), (g20, g21, g22) = g
+    # (a is Aᵀ, row by row: the same norm and trace)
     trace = a[0] + a[4] + a[8]
     p2 = (g12 - g21) ** 2 + (g20 - g02) ** 2 + (g01 - g10) ** 2
     return math.sqrt(p2), math.sqrt(sum(v * v for v in a) + trace * trace)

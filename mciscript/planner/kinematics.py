@@ -545,11 +545,23 @@ class ArmKinematics:
                     polish = False
                     q[cols] += _newton_step(J, err)
                     continue
-                if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
-                    return None
-                return tuple(np.degrees(q if self._q_is_joints else q[self.index]).tolist()), full
+                joints = self._joints_within_limits(q)
+                return None if joints is None else (joints, full)
             q[cols] += _newton_step(J, err)
         return None
+
+    def _joints_within_limits(self, q: np.ndarray) -> tuple[float, ...] | None:
+        """q's joints in degrees, or None when one is outside the model's limits (in plain floats
+        for a q in the profile's order: a few numpy calls cost more than the comparisons)."""
+        if not self._q_is_joints:
+            if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
+                return None
+            return tuple(np.degrees(q[self.index]).tolist())
+        values = q.tolist()
+        for v, lower, upper in zip(values, self._lower_list, self._upper_list):
+            if not lower <= v <= upper:
+                return None
+        return tuple(map(math.degrees, values))  # (math.degrees and np.degrees: the same product)
 
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted

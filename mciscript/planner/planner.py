@@ -550,9 +550,10 @@ class _LineWalk:
         held = jacobian.take(self.columns, axis=1)  # (take: a quarter of fancy indexing's time)
         # (the eigenvalues of J Jᵀ are the squared singular values; this is 2x faster than an SVD)
         values = [math.sqrt(max(v, 0.0)) for v in SelfAdjointEigenSolver(held.dot(held.T)).eigenvalues().tolist()]
-        linear = jacobian[:3]
-        distances = np.sqrt((linear * linear).sum(axis=0)).tolist()
-        return SampleFacts(values, distances, self.to_control_point.dot(jacobian), jacobian[3:])
+        x, y, z = jacobian[:3].tolist()
+        distances = [math.sqrt(a * a + b * b + c * c) for a, b, c in zip(x, y, z)]
+        columns = self.to_control_point.dot(jacobian)
+        return SampleFacts(values, distances, columns[:3], columns[3:], columns.T)
 
     def _facts_at(self, k: int, joints):
         _, flange, elbow = self._pose_at(k)
@@ -599,10 +600,12 @@ class _LineWalk:
 @functools.lru_cache(maxsize=16)
 def _tool_facts(control_point_offset: HgMatrix) -> tuple[float, pin.SE3, np.ndarray]:
     """For a control point offset: its distance from the flange (m), the inverse of its SE3, and
-    [I | -[t]×], which takes a flange Jacobian's column (LOCAL) to its linear part at the control
-    point (t in the flange's frame, m): v + ω × t. (Kept: every linear move asks for them.)"""
+    [[I, -[t]×], [0, I]], which takes a flange Jacobian's column (LOCAL) to the control point's
+    (t in the flange's frame, m): its linear part v + ω × t, its axis ω. (Kept: every linear move
+    asks for them.)"""
     tool = to_se3(control_point_offset)
-    to_control_point = np.hstack((np.eye(3), -pin.skew(tool.translation)))
+    to_control_point = np.eye(6)
+    to_control_point[:3, 3:] = -pin.skew(tool.translation)
     to_control_point.flags.writeable = False
     return float(np.linalg.norm(tool.translation)), tool.inverse(), to_control_point
 
