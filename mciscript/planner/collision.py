@@ -27,7 +27,10 @@ limit all the way (for the pairs with the floor, the bound leaves out a first
 joint that turns about a vertical axis: it moves nothing up or down). A line
 the proof does not clear is walked by the steps of any path, in plain floats
 (numpy's overhead on a few dozen pairs was most of the pre-flight's time): a
-refusal is the walk's, the same configuration, pair and distance.
+refusal is the walk's, the same configuration, pair and distance. A sampled
+path (a linear or circular move: straight lines in joint space between its
+samples) is given the same proof, each pair's travel bound between two of its
+points summed over the lines between them, before the general walk.
 
 Boxes that are not fixed are objects to pick: the gripper may touch them and
 they move, so they are not part of the pre-flight (the simulator's alarms
