@@ -199,3 +199,20 @@ def check_setpoints(profile, log):
             for a, b, v in zip(previous, joints, speeds):
                 assert abs(b - a) / dt <= v * 1.001 + 1e-6
         previous = joints
+
+
+@given(
+    t=st.floats(0.0, 5.0),
+    length=st.floats(-0.01, 3.0),
+    dt=st.sampled_from([0.001, 0.002, 0.004, 0.005, 1 / 240]),
+    most=st.integers(1, 5000),
+)
+def test_quiet_cycles_skipped_at_once_end_where_running_them_one_by_one_does(t, length, dt, most):
+    """The kernel's skip over quiet cycles adds up the motion's time as the cycles would, to the bit."""
+    from mciscript.controller.kernel import _cycles_before
+
+    end, count, time = t + length, 0, t
+    while count < most and time + dt < end:
+        time += dt
+        count += 1
+    assert _cycles_before(t, end, dt, most) == (count, time)

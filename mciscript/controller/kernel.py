@@ -15,6 +15,8 @@ the Controller talks to it through a KernelClient with the same methods.
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable
@@ -121,10 +123,7 @@ class MotionKernel:
             count = most
             active.t += dt * count
         else:
-            t, end, count = active.t, active.law.duration, 0
-            while count < most and t + dt < end:  # the cycle that reaches the end runs in full
-                t += dt
-                count += 1
+            count, t = _cycles_before(active.t, active.law.duration, dt, most)
             if count == 0:
                 return False
             active.t = t
@@ -295,6 +294,18 @@ class MotionKernel:
 
     def close(self) -> None:
         self.backend.close()
+
+
+def _cycles_before(t: float, end: float, dt: float, most: int) -> tuple[int, float]:
+    """(count, time) of the cycles, up to most, that a motion at time t runs before the one that
+    reaches its end (which runs in full): the time added up cycle by cycle, as run_cycle adds it,
+    so that it is the same to the bit, in one pass in C (itertools.accumulate)."""
+    if not t + dt < end:
+        return 0, t
+    bound = min(most, int((end - t) / dt) + 2)  # more than enough: the rest is cut below
+    times = list(itertools.accumulate(itertools.repeat(dt, bound), initial=t))
+    count = min(most, bisect.bisect_left(times, end, 1) - 1)
+    return count, times[count]
 
 
 def _outside(q: float, a: float, b: float) -> float:
