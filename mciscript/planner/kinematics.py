@@ -133,7 +133,6 @@ class ArmKinematics:
             raise ModelError(f"{profile.source}: the arm joints must be single-axis joints (revolute or prismatic)")
         # Profile order J1..Jn -> Pinocchio's q index.
         self.index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in arm_names])
-        self._index_is_q = self.index.tolist() == list(range(self.model.nq))  # (then q is the profile's order)
         if not self.model.existFrame(profile.flange_frame):
             raise ModelError(f"{profile.source}: the URDF has no frame '{profile.flange_frame}' (the flange)")
         self.flange = self.model.getFrameId(profile.flange_frame)
@@ -153,6 +152,8 @@ class ArmKinematics:
         self._q_lower = np.full(self.model.nq, -np.inf)
         self._q_upper = np.full(self.model.nq, np.inf)
         self._q_lower[self.index], self._q_upper[self.index] = self.lower, self.upper
+        # Pinocchio's q is the profile's joints in order (every shipped arm): no reordering needed.
+        self._q_is_joints = self.index.tolist() == list(range(self.model.nq))
         self._columns_all = self._free_columns(False)
         self._columns_held = self._free_columns(True)
         # For _solve_from: the limits, and as lists with the margin at which a joint counts as at one.
@@ -507,7 +508,7 @@ class ArmKinematics:
             start_list = start[self.index].tolist()
             candidates = sorted(candidates, key=lambda c: (c[0], max(abs(a - b) for a, b in zip(c[1], start_list))))
         for _, best in candidates:
-            if self._index_is_q:
+            if self._q_is_joints:
                 q = np.array(best)
             else:
                 q = np.zeros(self.model.nq)
@@ -548,7 +549,7 @@ class ArmKinematics:
         step, or track_flange. polish: one more step once within the tolerance (the end of a
         path, whose pose the program reads back, lands on its target to rounding)."""
         model, data, fid = self.model, self.data, self.flange
-        q = self._q(guess_deg)
+        q = np.radians(guess_deg) if self._q_is_joints else self._q(guess_deg)
         cols = self._columns_all
         if self.redundant is not None:
             if elbow is not None:
@@ -557,20 +558,34 @@ class ArmKinematics:
         position_tolerance, rotation_tolerance = POSITION_TOLERANCE**2, ROTATION_TOLERANCE**2
         for _ in range(NEWTON_ITERATIONS + 1):
             pin.computeJointJacobians(model, data, q)  # (and the joints' placements)
-            pin.updateFramePlacement(model, data, fid)
+            placement = pin.updateFramePlacement(model, data, fid)  # (data.oMf[fid], without the lookup)
             full = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
-            J = full[:, cols]
-            err = pin.log6(data.oMf[fid].actInv(flange_target)).vector
-            if float(err[:3] @ err[:3]) < position_tolerance and float(err[3:] @ err[3:]) < rotation_tolerance:
+            J = full.take(cols, axis=1)  # (the columns, in a quarter of fancy indexing's time)
+            err = pin.log6(placement.actInv(flange_target)).vector
+            e = err.tolist()
+            if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < position_tolerance
+                    and e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < rotation_tolerance):
                 if polish:
                     polish = False
-                    q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
+                    q[cols] += _newton_step(J, err)
                     continue
-                if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
-                    return None
-                return tuple(np.degrees(q[self.index]).tolist()), full
-            q[cols] += J.T @ LLT(_damped(J, NEWTON_DAMPING)).solve(err)
+                joints = self._joints_within_limits(q)
+                return None if joints is None else (joints, full)
+            q[cols] += _newton_step(J, err)
         return None
+
+    def _joints_within_limits(self, q: np.ndarray) -> tuple[float, ...] | None:
+        """q's joints in degrees, or None when one is outside the model's limits (in plain floats
+        for a q in the profile's order: a few numpy calls cost more than the comparisons)."""
+        if not self._q_is_joints:
+            if bool((q < self._q_lower).any() or (q > self._q_upper).any()):
+                return None
+            return tuple(np.degrees(q[self.index]).tolist())
+        values = q.tolist()
+        for v, lower, upper in zip(values, self._lower_list, self._upper_list):
+            if not lower <= v <= upper:
+                return None
+        return tuple(map(math.degrees, values))  # (math.degrees and np.degrees: the same product)
 
     def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
         """The start first (for the nearest solution), then stored configurations on the wanted
@@ -713,6 +728,15 @@ def _damped(J: np.ndarray, damping: float) -> np.ndarray:
     A = J @ J.T
     A.ravel()[::7] += damping  # (a view of the diagonal: A is contiguous; cheaper than A.flat)
     return A
+
+
+def _newton_step(J: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """Jᵀ (J Jᵀ + NEWTON_DAMPING I)⁻¹ err. (ndarray.dot: a third of the @ operator's overhead
+    on 6 x 6 arrays, the same products.)"""
+    return J.T.dot(LLT(J.dot(J.T) + _NEWTON_DIAGONAL).solve(err))
+
+
+_NEWTON_DIAGONAL = NEWTON_DAMPING * np.eye(6)
 
 
 def _into_limits(q: list, lower, upper) -> list | None:
