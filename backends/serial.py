@@ -314,8 +314,8 @@ class SerialBackend(Backend):
         return round(s.gripper_closed + (s.gripper_open - s.gripper_closed) * ratio / 100.0)
 
     def _read_feedback(self) -> tuple[tuple[float, ...], float]:
-        """The arm's position now; the last one known when a servo does not answer (an alarm)."""
-        self._take_feedback()
+        """The arm's position now (no SYNC_READ outstanding); the last one known when a servo
+        does not answer (an alarm)."""
         return self._feedback_of(self.bus.send_sync_read(self._feedback))
 
     def _take_feedback(self) -> None:

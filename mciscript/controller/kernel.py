@@ -304,7 +304,7 @@ def _cycles_before(t: float, end: float, dt: float, most: int) -> tuple[int, flo
         return 0, t
     bound = min(most, int((end - t) / dt) + 2)  # more than enough: the rest is cut below
     times = list(itertools.accumulate(itertools.repeat(dt, bound), initial=t))
-    count = min(most, bisect.bisect_left(times, end, 1) - 1)
+    count = bisect.bisect_left(times, end, 1) - 1  # the first time that reaches the end is not run
     return count, times[count]
 
 
