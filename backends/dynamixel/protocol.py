@@ -509,7 +509,8 @@ def _partial_header(buf: bytearray) -> int:
 
 # --- The packets of every control cycle, fast -------------------------------------------
 
-_VALUE_FORMATS = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
+# struct codes of a register value, by (size, signed): also the simulated servos' registers.
+STRUCT_CODES = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
 
 
 class SyncWriteFrames:
@@ -520,7 +521,7 @@ class SyncWriteFrames:
     def __init__(self, address: int, size: int, ids, signed: bool = False):
         self.address, self.size, self.signed = address, size, signed
         self.ids = [_check_id(i) for i in ids]
-        self._struct = struct.Struct("<" + ("B" + _VALUE_FORMATS[size, signed]) * len(self.ids))
+        self._struct = struct.Struct("<" + ("B" + STRUCT_CODES[size, signed]) * len(self.ids))
         self._args = [0] * (2 * len(self.ids))
         self._args[0::2] = self.ids
         self._start = bytes((SYNC_WRITE,)) + u16(address) + u16(size)  # the body up to the first ID

@@ -109,9 +109,6 @@ _RANGES = {
 _FIELDS_BY_ADDRESS = sorted(ct.CONTROL_TABLE.items(), key=lambda item: item[1].address)
 
 
-_STRUCT_CODES = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
-
-
 @functools.cache
 def _register(name: str) -> tuple[int, int, bool]:
     """(address, size, signed) of register name: a servo reads and sets registers many times
@@ -124,7 +121,7 @@ def _register(name: str) -> tuple[int, int, bool]:
 def _reader(name: str):
     """(unpack_from, address) that reads register name out of a control table."""
     address, size, signed = _register(name)
-    return struct.Struct("<" + _STRUCT_CODES[size, signed]).unpack_from, address
+    return struct.Struct("<" + p.STRUCT_CODES[size, signed]).unpack_from, address
 
 
 def _block_layout(names: tuple[str, ...]) -> tuple[int, struct.Struct]:
@@ -136,7 +133,7 @@ def _block_layout(names: tuple[str, ...]) -> tuple[int, struct.Struct]:
         address, size, signed = _register(name)
         if address != at:
             raise ValueError(f"{name} does not follow the register before it")
-        layout += _STRUCT_CODES[size, signed]
+        layout += p.STRUCT_CODES[size, signed]
         at = address + size
     return start, struct.Struct(layout)
 
