@@ -82,6 +82,8 @@ class StructFlagBit:
     branch: str = ""
     turn: bool = False  # a turn bit (joint below 0): it names no branch, so structFlag 0 only prefers it
     whole_turn: bool = False  # a turn bit set when the joint is more than half a turn from its start value
+    half_turn: bool = False  # a turn bit set when the joint, modulo a whole turn, is in the half turn under `below`
+    label: bool = False  # named a label in the profile: IK prefers it, does not require it
 
 
 @dataclass(frozen=True)
@@ -451,13 +453,17 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...], ik_solver: str
         elif t.has("whole_turn"):
             joint = t.whole("whole_turn", 1, len(joints)) - 1
             bits.append(StructFlagBit(bit, name, joint=joint, turn=True, whole_turn=True))
+        elif t.has("half_turn"):
+            joint = t.whole("half_turn", 1, len(joints)) - 1
+            below = t.number_in("below", -180.0, 180.0, "degrees", 0.0)
+            bits.append(StructFlagBit(bit, name, joint=joint, below=below, turn=True, half_turn=True))
         elif t.has("branch"):
             branch = t.text("branch")
             if branch not in (*IK_BRANCHES, JACOBIAN_BRANCH):
                 t.fail("branch", f"must be one of {', '.join(repr(b) for b in (*IK_BRANCHES, JACOBIAN_BRANCH))}, got {_toml_repr(branch)}")
             if branch != JACOBIAN_BRANCH and not ik_solver:
                 t.fail("branch", "needs a closed-form IK solver ([ik] solver), whose branches it names")
-            bits.append(StructFlagBit(bit, name, branch=branch))
+            bits.append(StructFlagBit(bit, name, branch=branch, label=t.boolean("label", False)))
         else:
             joint = t.whole("joint", 1, len(joints)) - 1
             bits.append(StructFlagBit(bit, name, joint=joint, below=t.number("below")))

@@ -84,6 +84,16 @@ def test_xarm6_profile():
     assert p.start == (0, -30, -60, 0, 90, 0)
 
 
+def test_xarm6_labels():
+    """The xArm6's bits 6..8 are labels (docs/profiles.md): det J's sign, and J4's quadrant by two
+    half-turn bits whose edges are at 0, 180 and at +-90 degrees."""
+    bits = {b.bit: b for b in load_profile("xarm6").struct_flag_bits}
+    assert bits[6].branch == "jacobian" and bits[6].label
+    assert (bits[7].joint, bits[7].half_turn, bits[7].below) == (3, True, 0.0)
+    assert (bits[8].joint, bits[8].half_turn, bits[8].below) == (3, True, -90.0)
+    assert not any(bits[b].label for b in range(6))
+
+
 def test_names_are_not_case_sensitive():
     assert load_profile("Panda").name == "panda"
 
@@ -254,6 +264,8 @@ def test_missing_key_is_named(tmp_path, old, key):
         ("[defaults]", "[planner]\ncollision_margin = 500\n\n[defaults]", "key 'planner.collision_margin' must be 0..100 mm, got 500"),
         ("[defaults]", "[planner]\ncollision_margin = '5'\n\n[defaults]", "key 'planner.collision_margin' must be a finite number"),
         ("turn = 5", "whole_turn = 8", "key 'whole_turn' in [[struct_flag]] entry 6 must be a whole number 1..7, got 8"),
+        ("turn = 5", "half_turn = 5\nbelow = 200", "key 'below' in [[struct_flag]] entry 6 must be -180..180 degrees, got 200"),
+        ('branch = "jacobian"', 'branch = "jacobian"\nlabel = 1', "key 'label' in [[struct_flag]] entry 4 must be true or false, got 1"),
     ],
 )
 def test_invalid_value_is_named(tmp_path, old, new, expected):

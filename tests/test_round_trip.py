@@ -36,3 +36,53 @@ def test_the_xarm6_turn_bits_tell_a_whole_turn_apart():
         assert result.joints is not None
         assert max(abs(a - b) for a, b in zip(result.joints, q)) < 1e-4, (q, result.joints)
     assert len(flags) == 8  # every turn has a flag of its own
+
+
+def test_the_xarm6_comes_back_on_its_labels():
+    """The xArm6's wrist is not spherical: some poses have two solutions on the same shoulder,
+    elbow and wrist bits. Its labels (det J's sign, J4's quadrant) tell them apart, and each
+    feedback pose brings the arm back to its own joints, from the start."""
+    from mciscript.planner.kinematics import ArmKinematics
+    from mciscript.profile import load_profile
+
+    profile = load_profile("xarm6")
+    kin = ArmKinematics(profile)
+    tool, base = profile.defaults.control_point_offset, HgMatrix.identity()
+    one = (122.72093479640495, -90.58632927731895, -13.471884115069116, 257.85395214041444, -96.21691208430624, 29.85563643753187)
+    pose = kin.pose(one, base, tool)
+    # the other solution of the pose, near (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9)
+    other = kin.solve(pose.__class__(pose.carPos, pose.elbow, 0), (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9), base, tool).joints
+    assert max(abs(a - b) for a, b in zip(other, (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9))) < 0.1
+    other_pose = kin.pose(other, base, tool)
+    assert pose.structFlag & 7 == other_pose.structFlag & 7  # the same branch bits
+    assert pose.structFlag != other_pose.structFlag  # other labels
+    for q, taught in ((one, pose), (other, other_pose)):
+        back = kin.solve(taught, profile.start, base, tool).joints
+        assert max(abs(a - b) for a, b in zip(back, q)) < 0.01, (q, back)
+
+
+def test_the_xarm6_round_trip_rate():
+    """Not every xArm6 pose comes back (docs/profiles.md: 98.5 % of 800 poses; the rest are within a
+    few degrees of a singularity, or two solutions on the same labels), but all but one of 60 do;
+    with the bits 0..5 alone, 54 did."""
+    tried, same, misses = round_trip("xarm6", 60)
+    assert tried == 60
+    assert same >= tried - 1, "\n".join(misses)
+
+
+def test_a_half_turn_bit_looks_at_the_joint_modulo_a_turn_with_a_margin_at_its_edges():
+    """Bit 7 of the xArm6: J4 within -180..0 modulo a turn; bit 8: within 90..270. A joint within
+    0.01 degree of an edge has the bit clear on both sides (the IK's last digits do not pick)."""
+    from mciscript.planner.kinematics import ArmKinematics
+    from mciscript.profile import load_profile
+
+    kin = ArmKinematics(load_profile("xarm6"))
+    negative, beyond_90 = (next(b for b in kin.struct_bits if b.bit == n) for n in (7, 8))
+    set_negative = (-0.02, -90.0, -179.98, 180.02, 270.0, 359.98, -360.02)
+    clear_negative = (0.0, -1e-9, 1e-9, -179.995, -180.0, 180.0, -180.02, 90.0, -270.0, 360.0, -359.98)
+    assert all(kin._joint_bit(negative, a) for a in set_negative)
+    assert not any(kin._joint_bit(negative, a) for a in clear_negative)
+    set_beyond = (120.0, -120.0, 180.0, -180.0, 90.02, -90.02, 240.0, -240.0)
+    clear_beyond = (60.0, -60.0, 0.0, 90.0, 90.005, -90.0, 270.0, -270.0, 300.0)
+    assert all(kin._joint_bit(beyond_90, a) for a in set_beyond)
+    assert not any(kin._joint_bit(beyond_90, a) for a in clear_beyond)

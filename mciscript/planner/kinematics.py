@@ -45,6 +45,7 @@ SEED_TABLE_SIZE = 512
 FIRST_SEEDS = 8  # seeds put in order by a partial sort, before the whole table is sorted
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
+LABEL_PENALTY = 1.0  # metres: added to a seed's distance when its labels are not the flag's
 MAX_STEP = 0.5  # rad: a longer step is shortened
 FAILURES_REMEMBERED = 64
 STALL_WINDOW = 6  # iterations
@@ -57,6 +58,9 @@ NEWTON_DAMPING = 1e-12  # only keeps the solve defined on an exactly singular Ja
 # a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
 # IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
 HALF_TURN = 180.0 + 0.01  # degrees
+# A half_turn bit keeps the same margin at both its edges: a joint at 0 or 180 degrees (the start's
+# J4, say) has it clear whichever side of the edge the IK's last digits put it.
+HALF_TURN_MARGIN = HALF_TURN - 180.0
 
 
 def urdf_path(profile: RobotProfile) -> str:
@@ -177,7 +181,11 @@ class ArmKinematics:
         # arm crosses their edges without a singularity (turn bits; with J3 held, the branches
         # of the closed form that holds J7).
         sweeps = self.closed_form is not None and self.closed_form.sweeps
-        self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or (sweeps and b.branch in BRANCHES))
+        self.label_mask = sum(1 << b.bit for b in self.struct_bits if b.turn or b.label or (sweeps and b.branch in BRANCHES))
+        # Whole-turn bits: IK turns a solution to them (_on_the_turns), so a seed need not have them.
+        self._whole_turn_mask = sum(1 << b.bit for b in self.struct_bits if b.whole_turn)
+        # The numerical IK looks for a given flag's other labels too (the closed form has them all).
+        self._labels_searched = self.closed_form is None and bool(self.label_mask & ~self._whole_turn_mask)
         # Turn bits of joints that can turn a full turn more within their limits: there the same
         # pose has a solution a turn away, which only the turn bit tells apart.
         self._whole_turns = tuple(
@@ -317,6 +325,8 @@ class ArmKinematics:
         """Whether a bit that looks at its joint alone is set with the joint at angle (degrees)."""
         if bit.whole_turn:
             return abs(angle - self.profile.start[bit.joint]) > HALF_TURN
+        if bit.half_turn:  # modulo a whole turn within the half turn under `below` (0: -180 < angle < 0)
+            return HALF_TURN < math.fmod(angle - bit.below, 360.0) % 360.0 < 360.0 - HALF_TURN_MARGIN
         return angle < bit.below
 
     def manipulability(self, joints_deg) -> float:
@@ -377,9 +387,14 @@ class ArmKinematics:
             # No solution: the numerical search below says how near it gets (and catches a root
             # the closed form lost to rounding at the edge of the reach).
         q, best, reason = self._search(start, flange_target, held, wanted, SEED_TRIES)
-        if q is not None:
-            return IkResult(self._joints(self._on_the_turns(q, wanted, start)), 0.0, 0.0)
-        return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+        if q is None:
+            return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
+        q = self._on_the_turns(q, wanted, start)
+        if self._labels_searched and not wanted.nearest and self.struct_flag(self._joints(q)) != wanted.preferred:
+            exact = self._search_exact(start, flange_target, held, wanted)
+            if exact is not None:  # (else the branch's solution: labels are preferred, not required)
+                q = exact
+        return IkResult(self._joints(q), 0.0, 0.0)
 
     def _on_the_turns(self, q: np.ndarray, wanted: _Wanted | None, start: np.ndarray) -> np.ndarray:
         """q, with each joint that has a turn bit and room for a whole turn more moved by that turn
@@ -447,6 +462,28 @@ class ArmKinematics:
                 continue
             return q, best, reason
         return None, best, reason
+
+    def _search_exact(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted) -> np.ndarray | None:
+        """A flag given whose label bits the numerical IK would only prefer: the solution with
+        every bit of it (turned to its whole-turn bits), found from the start and the stored
+        seeds that have them, nearest the target first; None when none of EXACT_SEED_TRIES
+        gets there (the search for the branch bits alone follows)."""
+        for seed, budget in self._seed_order(start, target, held, wanted, EXACT_SEED_TRIES, prefer=True):
+            q, _, _ = self._solve_from(seed, target, held, budget)
+            if q is None:
+                continue
+            q = self._on_the_turns(q, wanted, start)
+            if self.struct_flag(self._joints(q)) == wanted.preferred:
+                return q
+            flipped = q.copy()
+            flipped[3] += math.pi; flipped[4] = -flipped[4]; flipped[5] += math.pi
+            q, _, _ = self._solve_from(flipped, target, held, budget)
+            if q is None:
+                continue
+            q = self._on_the_turns(q, wanted, start)
+            if self.struct_flag(self._joints(q)) == wanted.preferred:
+                return q
+        return None
 
     def _wanted(self, flag: int, start_deg) -> _Wanted:
         """What a structFlag asks for: its branch bits required, its label bits (which name
@@ -587,9 +624,11 @@ class ArmKinematics:
                 return None
         return tuple(map(math.degrees, values))  # (math.degrees and np.degrees: the same product)
 
-    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int):
+    def _seed_order(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted | None, tries: int,
+                    prefer: bool = False):
         """The start first (for the nearest solution), then stored configurations on the wanted
-        branch whose flange pose is nearest the target, with the redundant joint at the held angle."""
+        branch whose flange pose is nearest the target, with the redundant joint at the held angle.
+        prefer: those with the flag's labels too (whole turns aside) before the others."""
         if wanted is None or wanted.fits(self._flag_of_start(start)):
             yield start, START_ITERATIONS
         seeds = self._seed_table(held)
@@ -600,6 +639,8 @@ class ArmKinematics:
         distance += ROTATION_WEIGHT * np.arccos(np.minimum(np.maximum(cos_angle, -1.0), 1.0))
         if wanted is not None:
             distance[(seeds.flags & wanted.mask) != wanted.value] = np.inf
+            if prefer:
+                distance[((seeds.flags ^ wanted.preferred) & self.label_mask & ~self._whole_turn_mask) != 0] += LABEL_PENALTY
         for i in _nearest_first(distance, tries):
             seed = seeds.configurations[i].copy()
             if held is not None:
