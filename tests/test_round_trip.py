@@ -62,11 +62,11 @@ def test_the_xarm6_comes_back_on_its_labels():
 
 
 def test_the_xarm6_round_trip_rate():
-    """Not every xArm6 pose comes back (docs/profiles.md: 98.5 % of 800 poses; the rest are within a
-    few degrees of a singularity, or two solutions on the same labels), but all but one of 60 do;
-    with the bits 0..5 alone, 54 did."""
-    tried, same, misses = round_trip("xarm6", 60)
-    assert tried == 60
+    """Not every xArm6 pose comes back (docs/profiles.md: 99.6 % of 3,600; the rest the search does
+    not reach, or two solutions on the same labels), but 199 of 200 do here; with the bits 0..5
+    alone 180 did."""
+    tried, same, misses = round_trip("xarm6", 200)
+    assert tried == 200
     assert same >= tried - 1, "\n".join(misses)
 
 

@@ -45,6 +45,8 @@ SEED_TABLE_SIZE = 512
 FIRST_SEEDS = 8  # seeds put in order by a partial sort, before the whole table is sorted
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
+LABEL_SEED_TRIES = 24  # numerical IK, a flag given: stored seeds tried for the solution with its labels too
+FOLD_HOP = math.radians(3.0)  # rad: how far a seed is set across a fold from a solution with other labels
 LABEL_PENALTY = 1.0  # metres: added to a seed's distance when its labels are not the flag's
 MAX_STEP = 0.5  # rad: a longer step is shortened
 FAILURES_REMEMBERED = 64
@@ -465,25 +467,47 @@ class ArmKinematics:
 
     def _search_exact(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted) -> np.ndarray | None:
         """A flag given whose label bits the numerical IK would only prefer: the solution with
-        every bit of it (turned to its whole-turn bits), found from the start and the stored
-        seeds that have them, nearest the target first; None when none of EXACT_SEED_TRIES
-        gets there (the search for the branch bits alone follows)."""
-        for seed, budget in self._seed_order(start, target, held, wanted, EXACT_SEED_TRIES, prefer=True):
-            q, _, _ = self._solve_from(seed, target, held, budget)
-            if q is None:
+        every bit of it (turned to its whole-turn bits), found from the stored seeds on the
+        branch, those with the labels first, nearest the target first, and from the solutions
+        near each one found with other labels; None when none of LABEL_SEED_TRIES gets there."""
+        for seed, budget in self._seed_order(start, target, held, wanted, LABEL_SEED_TRIES, prefer=True):
+            found, _, _ = self._solve_from(seed, target, held, budget)
+            if found is None:
                 continue
-            q = self._on_the_turns(q, wanted, start)
-            if self.struct_flag(self._joints(q)) == wanted.preferred:
+            q = self._with_every_bit(found, target, held, wanted, start)
+            if q is not None:
                 return q
-            flipped = q.copy()
-            flipped[3] += math.pi; flipped[4] = -flipped[4]; flipped[5] += math.pi
-            q, _, _ = self._solve_from(flipped, target, held, budget)
-            if q is None:
-                continue
-            q = self._on_the_turns(q, wanted, start)
-            if self.struct_flag(self._joints(q)) == wanted.preferred:
-                return q
+            for neighbour in self._near_solutions(found):
+                near, _, _ = self._solve_from(neighbour, target, held, budget)
+                q = None if near is None else self._with_every_bit(near, target, held, wanted, start)
+                if q is not None:
+                    return q
         return None
+
+    def _with_every_bit(self, q: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted, start: np.ndarray):
+        """q turned to the flag's whole turns and polished by Newton's method (near a fold IK's
+        tolerance leaves the joints a tenth of a degree loose, and the solution the labels name
+        is often near one), if it then has every bit of the flag; else None."""
+        q = self._on_the_turns(q, wanted, start)
+        polished = self.track_flange_newton(target, self._joints(q), None if held is None else math.degrees(held), polish=True)
+        if polished is not None:
+            q = self._q(polished[0])
+        return q if self.struct_flag(self._joints(q)) == wanted.preferred else None
+
+    def _near_solutions(self, q: np.ndarray):
+        """Seeds for the solutions of q's pose that lie near q: with the wrist flipped (J4 and J6
+        half a turn on, J5 negated: a spherical wrist's other solution, a 6-joint arm's), and a
+        little way along the least singular direction of the Jacobian, both ways (across a fold
+        of the arm's reach, where two solutions meet, to the other one)."""
+        if self.model.nq == 6:
+            flipped = q.copy()
+            flipped[3:6] += (math.pi, -2.0 * flipped[4], math.pi)
+            yield flipped
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
+        direction = np.zeros(self.model.nv)
+        direction[self._columns_held] = np.linalg.svd(J)[2][-1]
+        for side in (FOLD_HOP, -FOLD_HOP):
+            yield q + side * direction
 
     def _wanted(self, flag: int, start_deg) -> _Wanted:
         """What a structFlag asks for: its branch bits required, its label bits (which name
