@@ -86,3 +86,27 @@ def test_a_half_turn_bit_looks_at_the_joint_modulo_a_turn_with_a_margin_at_its_e
     clear_beyond = (60.0, -60.0, 0.0, 90.0, 90.005, -90.0, 270.0, -270.0, 300.0)
     assert all(kin._joint_bit(beyond_90, a) for a in set_beyond)
     assert not any(kin._joint_bit(beyond_90, a) for a in clear_beyond)
+
+
+def test_a_flag_whose_labels_no_solution_has_gets_the_branch_and_the_miss_is_remembered(monkeypatch):
+    """Flag 4 written by hand on the xArm6: the wrist flipped, and labels 6..8 clear, which no
+    solution of the start's pose with the wrist flipped has. The move gets the flipped wrist
+    (labels are preferred), and asking again does not search for the labels again."""
+    from mciscript.mcitypes import CarPosWithElbow
+    from mciscript.planner.kinematics import ArmKinematics
+    from mciscript.profile import load_profile
+
+    profile = load_profile("xarm6")
+    kin = ArmKinematics(profile)
+    tool, base = profile.defaults.control_point_offset, HgMatrix.identity()
+    pose = kin.pose(profile.start, base, tool)
+    asked = CarPosWithElbow(pose.carPos, pose.elbow, 4)
+    first = kin.solve(asked, profile.start, base, tool).joints
+    assert kin.struct_flag(first) & 7 == 4 and kin.struct_flag(first) != 4
+    searches = []
+    original = kin._search_exact
+    monkeypatch.setattr(kin, "_search_exact", lambda *a: searches.append(a) or original(*a))
+    again = kin.solve(asked, profile.start, base, tool).joints
+    assert again == first and searches == []
+    kin.solve(asked, tuple(v + 1.0 for v in profile.start), base, tool)  # another start: searched
+    assert len(searches) == 1

@@ -46,6 +46,7 @@ FIRST_SEEDS = 8  # seeds put in order by a partial sort, before the whole table 
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
 LABEL_SEED_TRIES = 24  # numerical IK, a flag given: stored seeds tried for the solution with its labels too
+LABEL_RUNS = 60  # at most, Levenberg-Marquardt runs of that search (from the seeds and near their solutions)
 FOLD_HOP = math.radians(3.0)  # rad: how far a seed is set across a fold from a solution with other labels
 LABEL_PENALTY = 1.0  # metres: added to a seed's distance when its labels are not the flag's
 MAX_STEP = 0.5  # rad: a longer step is shortened
@@ -166,6 +167,7 @@ class ArmKinematics:
         self._limits = (self._q_lower, self._q_upper, (self._q_lower + 1e-9).tolist(), (self._q_upper - 1e-9).tolist())
         self._tables: dict[int, _SeedTable] = {}
         self._failures: dict[tuple, IkResult] = {}
+        self._label_misses: dict[tuple, bool] = {}
         self._last_start: tuple | None = None
         self._last_start_q: tuple | None = None
         self._wanted_made: dict[tuple[int, bool], _Wanted] = {}
@@ -393,10 +395,23 @@ class ArmKinematics:
             return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
         q = self._on_the_turns(q, wanted, start)
         if self._labels_searched and not wanted.nearest and self.struct_flag(self._joints(q)) != wanted.preferred:
-            exact = self._search_exact(start, flange_target, held, wanted)
-            if exact is not None:  # (else the branch's solution: labels are preferred, not required)
-                q = exact
+            q = self._with_labels(q, target, start_deg, base, tool, (start, flange_target, held, wanted))
         return IkResult(self._joints(q), 0.0, 0.0)
+
+    def _with_labels(self, q: np.ndarray, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix, search) -> np.ndarray:
+        """The solution with every bit of the flag (_search_exact), else q, the branch's: labels are
+        preferred, not required. A miss is remembered (a flag written by hand may name labels
+        no solution has, and a loop asks again)."""
+        key = (target, tuple(start_deg), base, tool)
+        if key in self._label_misses:
+            return q
+        exact = self._search_exact(*search)
+        if exact is not None:
+            return exact
+        if len(self._label_misses) >= FAILURES_REMEMBERED:
+            self._label_misses.pop(next(iter(self._label_misses)))
+        self._label_misses[key] = True
+        return q
 
     def _on_the_turns(self, q: np.ndarray, wanted: _Wanted | None, start: np.ndarray) -> np.ndarray:
         """q, with each joint that has a turn bit and room for a whole turn more moved by that turn
@@ -469,19 +484,26 @@ class ArmKinematics:
         """A flag given whose label bits the numerical IK would only prefer: the solution with
         every bit of it (turned to its whole-turn bits), found from the stored seeds on the
         branch, those with the labels first, nearest the target first, and from the solutions
-        near each one found with other labels; None when none of LABEL_SEED_TRIES gets there."""
+        near each one found with other labels; None when none of LABEL_RUNS Levenberg-Marquardt
+        runs gets there."""
+        runs = 0
         for seed, budget in self._seed_order(start, target, held, wanted, LABEL_SEED_TRIES, prefer=True):
             found, _, _ = self._solve_from(seed, target, held, budget)
-            if found is None:
-                continue
-            q = self._with_every_bit(found, target, held, wanted, start)
-            if q is not None:
-                return q
-            for neighbour in self._near_solutions(found):
-                near, _, _ = self._solve_from(neighbour, target, held, budget)
-                q = None if near is None else self._with_every_bit(near, target, held, wanted, start)
+            runs += 1
+            if found is not None:
+                q = self._with_every_bit(found, target, held, wanted, start)
                 if q is not None:
                     return q
+                for neighbour in self._near_solutions(found):
+                    if runs >= LABEL_RUNS:
+                        return None
+                    near, _, _ = self._solve_from(neighbour, target, held, budget)
+                    runs += 1
+                    q = None if near is None else self._with_every_bit(near, target, held, wanted, start)
+                    if q is not None:
+                        return q
+            if runs >= LABEL_RUNS:
+                return None
         return None
 
     def _with_every_bit(self, q: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted, start: np.ndarray):
