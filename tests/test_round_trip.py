@@ -110,3 +110,28 @@ def test_a_flag_whose_labels_no_solution_has_gets_the_branch_and_the_miss_is_rem
     assert again == first and searches == []
     kin.solve(asked, tuple(v + 1.0 for v in profile.start), base, tool)  # another start: searched
     assert len(searches) == 1
+
+
+def test_the_panda_comes_back_on_its_quadrant_labels():
+    """Two Panda solutions of one pose with J3 held that bits 0..5 do not tell apart (both 4):
+    J1 at 99.6 and 37.5 degrees, J7 at 62.1 and 123.3. Bits 6 (J1 beyond 90) and 8 (J7
+    beyond 90) do, and each feedback pose brings the arm back to its own joints."""
+    from mciscript.mcitypes import CarPosWithElbow
+    from mciscript.planner.kinematics import ArmKinematics
+    from mciscript.profile import load_profile
+
+    profile = load_profile("panda")
+    kin = ArmKinematics(profile)
+    tool, base = profile.defaults.control_point_offset, HgMatrix.identity()
+    one = (99.64060816500967, -36.50596969169936, -60.81643303814113, -40.980481548103484, 92.14239848802941,
+           211.45183365375104, 62.07900057469334)
+    pose = kin.pose(one, base, tool)
+    near = (37.5, -6.4, -60.8, -69.4, 94.7, 179.1, 123.3)
+    other = kin.solve(CarPosWithElbow(pose.carPos, pose.elbow, 0), near, base, tool).joints
+    assert max(abs(a - b) for a, b in zip(other, near)) < 0.1
+    flags = kin.struct_flag(one), kin.struct_flag(other)
+    assert flags[0] & 63 == flags[1] & 63 == 4
+    assert flags[0] ^ flags[1] == (1 << 6) | (1 << 8)
+    for q in (one, other):
+        back = kin.solve(kin.pose(q, base, tool), profile.start, base, tool).joints
+        assert max(abs(a - b) for a, b in zip(back, q)) < 1e-6, (q, back)
