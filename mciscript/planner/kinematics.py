@@ -61,8 +61,9 @@ NEWTON_DAMPING = 1e-12  # only keeps the solve defined on an exactly singular Ja
 # a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
 # IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
 HALF_TURN = 180.0 + 0.01  # degrees
-# A half_turn bit keeps the same margin at both its edges: a joint at 0 or 180 degrees (the start's
-# J4, say) has it clear whichever side of the edge the IK's last digits put it.
+# A half_turn bit keeps the same margin at both its edges, and a turn bit at its edge, 0: a joint at
+# 0 or 180 degrees (the start's J4, the ready pose's J1) has it clear whichever side of the edge
+# the IK's last digits put it.
 HALF_TURN_MARGIN = HALF_TURN - 180.0
 
 
@@ -331,6 +332,8 @@ class ArmKinematics:
             return abs(angle - self.profile.start[bit.joint]) > HALF_TURN
         if bit.half_turn:  # modulo a whole turn within the half turn under `below` (0: -180 < angle < 0)
             return HALF_TURN < math.fmod(angle - bit.below, 360.0) % 360.0 < 360.0 - HALF_TURN_MARGIN
+        if bit.turn:  # negative, by more than the margin: a joint at 0 (the ready pose's J1) has it clear
+            return angle < -HALF_TURN_MARGIN
         return angle < bit.below
 
     def manipulability(self, joints_deg) -> float:
