@@ -72,7 +72,10 @@ class StructFlagBit:
     degrees, or, with wrist_frame, when that frame's origin is behind J1's axis (shoulder),
     or, with branch, when the closed-form IK's branch ("shoulder", "elbow", "wrist"), or the
     sign of the Jacobian's determinant with the redundant joint held ("jacobian"), is the
-    other one than in the start configuration."""
+    other one than in the start configuration. Turn bits look at one joint: its sign
+    (turn), whether it is more than half a turn from its start value (whole_turn), or in
+    which half turn it lies, modulo a whole turn (half_turn); they are labels, as is a
+    "jacobian" bit with label (docs/profiles.md)."""
 
     bit: int
     name: str
@@ -80,7 +83,7 @@ class StructFlagBit:
     below: float = 0.0
     wrist_frame: str = ""
     branch: str = ""
-    turn: bool = False  # a turn bit (joint below 0): it names no branch, so structFlag 0 only prefers it
+    turn: bool = False  # a turn bit (also with whole_turn, half_turn): it names no branch, so IK only prefers it
     whole_turn: bool = False  # a turn bit set when the joint is more than half a turn from its start value
     half_turn: bool = False  # a turn bit set when the joint, modulo a whole turn, is in the half turn under `below`
     label: bool = False  # named a label in the profile: IK prefers it, does not require it
@@ -463,6 +466,8 @@ def _read_struct_flag(top: _Table, joints: tuple[JointSpec, ...], ik_solver: str
                 t.fail("branch", f"must be one of {', '.join(repr(b) for b in (*IK_BRANCHES, JACOBIAN_BRANCH))}, got {_toml_repr(branch)}")
             if branch != JACOBIAN_BRANCH and not ik_solver:
                 t.fail("branch", "needs a closed-form IK solver ([ik] solver), whose branches it names")
+            if t.has("label") and branch != JACOBIAN_BRANCH:
+                t.fail("label", f"is for a \"{JACOBIAN_BRANCH}\" bit: a closed form's branch {_toml_repr(branch)} is a label or not by the solver")
             bits.append(StructFlagBit(bit, name, branch=branch, label=t.boolean("label", False)))
         else:
             joint = t.whole("joint", 1, len(joints)) - 1

@@ -266,6 +266,7 @@ def test_missing_key_is_named(tmp_path, old, key):
         ("turn = 5", "whole_turn = 8", "key 'whole_turn' in [[struct_flag]] entry 6 must be a whole number 1..7, got 8"),
         ("turn = 5", "half_turn = 5\nbelow = 200", "key 'below' in [[struct_flag]] entry 6 must be -180..180 degrees, got 200"),
         ('branch = "jacobian"', 'branch = "jacobian"\nlabel = 1', "key 'label' in [[struct_flag]] entry 4 must be true or false, got 1"),
+        ('branch = "elbow"', 'branch = "elbow"\nlabel = true', "key 'label' in [[struct_flag]] entry 2 is for a \"jacobian\" bit"),
     ],
 )
 def test_invalid_value_is_named(tmp_path, old, new, expected):

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from mciscript.mcitypes import HgMatrix
+from mciscript.mcitypes import CarPosWithElbow, HgMatrix
+from mciscript.planner.kinematics import ArmKinematics
+from mciscript.profile import load_profile
 from tests.round_trip import round_trip
 
 
@@ -20,9 +22,6 @@ def test_the_xarm6_turn_bits_tell_a_whole_turn_apart():
     """J1, J4 and J6 of the xArm6 turn +-360 degrees: a pose has a solution a whole turn away in
     each, and the turn bits of the feedback's flag bring the arm back to the one it was on."""
     from itertools import product
-
-    from mciscript.planner.kinematics import ArmKinematics
-    from mciscript.profile import load_profile
 
     profile = load_profile("xarm6")
     kin = ArmKinematics(profile)
@@ -42,8 +41,6 @@ def test_the_xarm6_comes_back_on_its_labels():
     """The xArm6's wrist is not spherical: some poses have two solutions on the same shoulder,
     elbow and wrist bits. Its labels (det J's sign, J4's quadrant) tell them apart, and each
     feedback pose brings the arm back to its own joints, from the start."""
-    from mciscript.planner.kinematics import ArmKinematics
-    from mciscript.profile import load_profile
 
     profile = load_profile("xarm6")
     kin = ArmKinematics(profile)
@@ -51,7 +48,7 @@ def test_the_xarm6_comes_back_on_its_labels():
     one = (122.72093479640495, -90.58632927731895, -13.471884115069116, 257.85395214041444, -96.21691208430624, 29.85563643753187)
     pose = kin.pose(one, base, tool)
     # the other solution of the pose, near (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9)
-    other = kin.solve(pose.__class__(pose.carPos, pose.elbow, 0), (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9), base, tool).joints
+    other = kin.solve(CarPosWithElbow(pose.carPos, pose.elbow, 0), (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9), base, tool).joints
     assert max(abs(a - b) for a, b in zip(other, (-49.5, -63.6, -13.8, -256.1, -91.4, -149.9))) < 0.1
     other_pose = kin.pose(other, base, tool)
     assert pose.structFlag & 7 == other_pose.structFlag & 7  # the same branch bits
@@ -73,8 +70,6 @@ def test_the_xarm6_round_trip_rate():
 def test_a_half_turn_bit_looks_at_the_joint_modulo_a_turn_with_a_margin_at_its_edges():
     """Bit 7 of the xArm6: J4 within -180..0 modulo a turn; bit 8: within 90..270. A joint within
     0.01 degree of an edge has the bit clear on both sides (the IK's last digits do not pick)."""
-    from mciscript.planner.kinematics import ArmKinematics
-    from mciscript.profile import load_profile
 
     kin = ArmKinematics(load_profile("xarm6"))
     negative, beyond_90 = (next(b for b in kin.struct_bits if b.bit == n) for n in (7, 8))
@@ -92,9 +87,6 @@ def test_a_flag_whose_labels_no_solution_has_gets_the_branch_and_the_miss_is_rem
     """Flag 4 written by hand on the xArm6: the wrist flipped, and labels 6..8 clear, which no
     solution of the start's pose with the wrist flipped has. The move gets the flipped wrist
     (labels are preferred), and asking again does not search for the labels again."""
-    from mciscript.mcitypes import CarPosWithElbow
-    from mciscript.planner.kinematics import ArmKinematics
-    from mciscript.profile import load_profile
 
     profile = load_profile("xarm6")
     kin = ArmKinematics(profile)
@@ -116,9 +108,6 @@ def test_the_panda_comes_back_on_its_quadrant_labels():
     """Two Panda solutions of one pose with J3 held that bits 0..5 do not tell apart (both 4):
     J1 at 99.6 and 37.5 degrees, J7 at 62.1 and 123.3. Bits 6 (J1 beyond 90) and 8 (J7
     beyond 90) do, and each feedback pose brings the arm back to its own joints."""
-    from mciscript.mcitypes import CarPosWithElbow
-    from mciscript.planner.kinematics import ArmKinematics
-    from mciscript.profile import load_profile
 
     profile = load_profile("panda")
     kin = ArmKinematics(profile)

@@ -40,15 +40,15 @@ ROTATION_TOLERANCE = 1e-5  # rad
 START_ITERATIONS = 15  # from the start configuration
 SEED_ITERATIONS = 40  # from each stored seed
 SEED_TRIES = 100  # stored seeds tried, nearest the target first
-EXACT_SEED_TRIES = 12  # of them, when only label bits are missing (they are preferred, not required)
+EXACT_SEED_TRIES = 12  # of them, for the closed form, when only label bits are missing (preferred, not required)
 SEED_TABLE_SIZE = 512
 FIRST_SEEDS = 8  # seeds put in order by a partial sort, before the whole table is sorted
 ELBOW_BAND = 10.0  # degrees: one seed table per band of the held redundant joint
 ROTATION_WEIGHT = 0.15  # metres per radian, for "nearest the target"
-LABEL_SEED_TRIES = 24  # numerical IK, a flag given: stored seeds tried for the solution with its labels too
+LABEL_SEED_TRIES = 24  # the numerical IK's search for a given flag's labels (_search_exact): stored seeds
 LABEL_RUNS = 60  # at most, Levenberg-Marquardt runs of that search (from the seeds and near their solutions)
 FOLD_HOP = math.radians(3.0)  # rad: how far a seed is set across a fold from a solution with other labels
-LABEL_PENALTY = 1.0  # metres: added to a seed's distance when its labels are not the flag's
+LABEL_PENALTY = 10.0  # metres, more than any seed's distance: those with the flag's labels come first
 MAX_STEP = 0.5  # rad: a longer step is shortened
 FAILURES_REMEMBERED = 64
 STALL_WINDOW = 6  # iterations
@@ -195,7 +195,8 @@ class ArmKinematics:
         # pose has a solution a turn away, which only the turn bit tells apart.
         self._whole_turns = tuple(
             (b, 1 << b.bit, int(self.index[b.joint]), self.lower[b.joint], self.upper[b.joint])
-            for b in self.struct_bits if b.turn and self.upper[b.joint] - self.lower[b.joint] > 2 * math.pi
+            for b in self.struct_bits
+            if b.turn and not b.half_turn and self.upper[b.joint] - self.lower[b.joint] > 2 * math.pi
         )
 
     def _closed_form(self) -> ClosedFormIk | None:
@@ -331,7 +332,7 @@ class ArmKinematics:
         if bit.whole_turn:
             return abs(angle - self.profile.start[bit.joint]) > HALF_TURN
         if bit.half_turn:  # modulo a whole turn within the half turn under `below` (0: -180 < angle < 0)
-            return HALF_TURN < math.fmod(angle - bit.below, 360.0) % 360.0 < 360.0 - HALF_TURN_MARGIN
+            return HALF_TURN < (angle - bit.below) % 360.0 < 360.0 - HALF_TURN_MARGIN
         if bit.turn:  # negative, by more than the margin: a joint at 0 (the ready pose's J1) has it clear
             return angle < -HALF_TURN_MARGIN
         return angle < bit.below
@@ -357,15 +358,12 @@ class ArmKinematics:
         else on the requested branch. The redundant joint is held at elbow (free: its start value).
         A failure is remembered: a program that asks again (a loop of tries) gets it at once."""
         if self._failures:  # (the key is hashed only when there is a failure to look up)
-            failed = self._failures.get((target, tuple(start_deg), base, tool))
+            failed = self._failures.get(_solve_key(target, start_deg, base, tool))
             if failed is not None:
                 return failed
         result = self._solve(target, start_deg, base, tool)
         if result.joints is None:
-            key = (target, tuple(start_deg), base, tool)
-            if len(self._failures) >= FAILURES_REMEMBERED:
-                self._failures.pop(next(iter(self._failures)))
-            self._failures[key] = result
+            _remember(self._failures, _solve_key(target, start_deg, base, tool), result)
         return result
 
     def _solve(self, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> IkResult:
@@ -397,24 +395,19 @@ class ArmKinematics:
         if q is None:
             return IkResult(None, best[0] * 1000.0, math.degrees(best[1]), reason)
         q = self._on_the_turns(q, wanted, start)
-        if self._labels_searched and not wanted.nearest and self.struct_flag(self._joints(q)) != wanted.preferred:
-            q = self._with_labels(q, target, start_deg, base, tool, (start, flange_target, held, wanted))
+        if (self._labels_searched and wanted is not None and not wanted.nearest
+                and self.struct_flag(self._joints(q)) != wanted.preferred):
+            # Labels are preferred, not required: the branch's solution stands if none has them.
+            # A miss is remembered (a flag written by hand may name labels no solution has, and
+            # a loop asks again).
+            key = _solve_key(target, start_deg, base, tool)
+            if key not in self._label_misses:
+                exact = self._search_exact(q, start, flange_target, held, wanted)
+                if exact is None:
+                    _remember(self._label_misses, key, True)
+                else:
+                    q = exact
         return IkResult(self._joints(q), 0.0, 0.0)
-
-    def _with_labels(self, q: np.ndarray, target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix, search) -> np.ndarray:
-        """The solution with every bit of the flag (_search_exact), else q, the branch's: labels are
-        preferred, not required. A miss is remembered (a flag written by hand may name labels
-        no solution has, and a loop asks again)."""
-        key = (target, tuple(start_deg), base, tool)
-        if key in self._label_misses:
-            return q
-        exact = self._search_exact(*search)
-        if exact is not None:
-            return exact
-        if len(self._label_misses) >= FAILURES_REMEMBERED:
-            self._label_misses.pop(next(iter(self._label_misses)))
-        self._label_misses[key] = True
-        return q
 
     def _on_the_turns(self, q: np.ndarray, wanted: _Wanted | None, start: np.ndarray) -> np.ndarray:
         """q, with each joint that has a turn bit and room for a whole turn more moved by that turn
@@ -483,30 +476,32 @@ class ArmKinematics:
             return q, best, reason
         return None, best, reason
 
-    def _search_exact(self, start: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted) -> np.ndarray | None:
-        """A flag given whose label bits the numerical IK would only prefer: the solution with
-        every bit of it (turned to its whole-turn bits), found from the stored seeds on the
-        branch, those with the labels first, nearest the target first, and from the solutions
-        near each one found with other labels; None when none of LABEL_RUNS Levenberg-Marquardt
-        runs gets there."""
-        runs = 0
-        for seed, budget in self._seed_order(start, target, held, wanted, LABEL_SEED_TRIES, prefer=True):
-            found, _, _ = self._solve_from(seed, target, held, budget)
-            runs += 1
-            if found is not None:
-                q = self._with_every_bit(found, target, held, wanted, start)
-                if q is not None:
-                    return q
-                for neighbour in self._near_solutions(found):
-                    if runs >= LABEL_RUNS:
-                        return None
-                    near, _, _ = self._solve_from(neighbour, target, held, budget)
-                    runs += 1
-                    q = None if near is None else self._with_every_bit(near, target, held, wanted, start)
-                    if q is not None:
-                        return q
-            if runs >= LABEL_RUNS:
-                return None
+    def _search_exact(self, found: np.ndarray, start: np.ndarray, target: pin.SE3, held: float | None,
+                      wanted: _Wanted) -> np.ndarray | None:
+        """A flag given whose label bits the numerical IK only prefers, and found, the branch's
+        solution, lacks one: the solution with every bit (turned to its whole-turn bits),
+        looked for near found, then from the stored seeds on the branch, those with the flag's
+        labels first, nearest the target first, and near the solution each gives; None when
+        none of LABEL_RUNS Levenberg-Marquardt runs gets there."""
+        seeds = self._seed_order(start, target, held, wanted, LABEL_SEED_TRIES, prefer=True)
+        pending = list(self._near_solutions(found))
+        for _ in range(LABEL_RUNS):
+            from_a_seed = not pending
+            if from_a_seed:
+                seed = next(seeds, None)
+                if seed is None:
+                    return None
+                q0 = seed[0]
+            else:
+                q0 = pending.pop(0)
+            q, _, _ = self._solve_from(q0, target, held, SEED_ITERATIONS)
+            if q is None:
+                continue
+            exact = self._with_every_bit(q, target, held, wanted, start)
+            if exact is not None:
+                return exact
+            if from_a_seed:
+                pending.extend(self._near_solutions(q))
         return None
 
     def _with_every_bit(self, q: np.ndarray, target: pin.SE3, held: float | None, wanted: _Wanted, start: np.ndarray):
@@ -521,12 +516,16 @@ class ArmKinematics:
 
     def _near_solutions(self, q: np.ndarray):
         """Seeds for the solutions of q's pose that lie near q: with the wrist flipped (J4 and J6
-        half a turn on, J5 negated: a spherical wrist's other solution, a 6-joint arm's), and a
-        little way along the least singular direction of the Jacobian, both ways (across a fold
-        of the arm's reach, where two solutions meet, to the other one)."""
-        if self.model.nq == 6:
+        half a turn on, within their limits, J5 negated: a spherical wrist's other solution, a
+        6-joint arm's), and a little way along the direction of the Jacobian's smallest singular
+        value, both ways (across a fold of the arm's reach, where two solutions meet, to the
+        other one)."""
+        if len(self.index) == 6:
             flipped = q.copy()
-            flipped[3:6] += (math.pi, -2.0 * flipped[4], math.pi)
+            j4, j5, j6 = (int(i) for i in self.index[3:6])
+            for j in (j4, j6):
+                flipped[j] += math.pi if flipped[j] + math.pi <= self._q_upper[j] else -math.pi
+            flipped[j5] = -flipped[j5]
             yield flipped
         J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
         direction = np.zeros(self.model.nv)
@@ -677,8 +676,9 @@ class ArmKinematics:
                     prefer: bool = False):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle.
-        prefer: those with the flag's labels too (whole turns aside) before the others."""
-        if wanted is None or wanted.fits(self._flag_of_start(start)):
+        prefer (the search for a flag's labels, which has the start's solution already): not the
+        start, and those with the flag's labels too (whole turns aside) before the others."""
+        if not prefer and (wanted is None or wanted.fits(self._flag_of_start(start))):
             yield start, START_ITERATIONS
         seeds = self._seed_table(held)
         px, py, pz = target.translation.tolist()
@@ -789,6 +789,18 @@ class ArmKinematics:
                 if damping > 1e3:
                     break
         return None, math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+
+
+def _solve_key(target: CarPosWithElbow, start_deg, base: HgMatrix, tool: HgMatrix) -> tuple:
+    """What an IK answer depends on: the key of the memories of failures and label misses."""
+    return (target, tuple(start_deg), base, tool)
+
+
+def _remember(memory: dict, key, value) -> None:
+    """Keep value under key, the oldest entry dropped beyond FAILURES_REMEMBERED."""
+    if len(memory) >= FAILURES_REMEMBERED:
+        memory.pop(next(iter(memory)))
+    memory[key] = value
 
 
 def _nearest_first(distance: np.ndarray, tries: int):
