@@ -7,18 +7,22 @@ A linear move is also given against one Pinocchio FK + frame Jacobian of the
 Panda (the issue's unit for Cartesian work), planned only and planned and run
 on the kinematic backend. Also: simulated seconds per wall second for a
 20-motion program on the kinematic backend. Every figure is a ratio to a
-baseline measured in this run. Usage: python bench/planning.py [REPEATS]
+baseline measured in this run, side by side: a sample of each baseline right
+after each timed call (timing.side_by_side), the ratio of their medians, so a
+host that slows down or speeds up in the middle of the run moves both.
+Usage: python bench/planning.py [REPEATS]
 """
 
 from __future__ import annotations
 
 import io
+import statistics
 import sys
 import time
 
 from ruckig import InputParameter, Ruckig, Trajectory
 
-from timing import median_time  # bench/timing.py (the script's folder is on sys.path)
+from timing import median_time, side_by_side  # bench/timing.py (the script's folder is on sys.path)
 
 from mciscript.checker import analyse
 from mciscript.controller import Controller
@@ -35,35 +39,18 @@ DELTA = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 100, -100, 0, 0, 0), FREE, 0)
 LINE_100 = CarPosWithElbow(HgMatrix.from_xyz_rpy(0, 100, 0, 0, 0, 0), FREE, 0)  # 100 mm sideways
 
 
-def fk_jacobian_baseline(controller: Controller, repeats: int) -> float:
-    """One Pinocchio forward kinematics + frame Jacobian of the arm."""
+def fk_jacobian_call(controller: Controller):
+    """One Pinocchio forward kinematics + frame Jacobian of the arm, as a call."""
     import pinocchio as pin
 
     kin = controller.planner.kinematics
     q = kin._q(READY)
-    return median_time(repeats, lambda: (pin.framesForwardKinematics(kin.model, kin.data, q),
-                                         pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL)))
+    return lambda: (pin.framesForwardKinematics(kin.model, kin.data, q),
+                    pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL))
 
 
-def linear_run_time(repeats: int) -> float:
-    """A 100 mm moveLinearCartesianRel from the ready pose, queued and run to its end
-    (the median; a PTP move back to the ready pose between, not timed)."""
-    controller = Controller(load_profile("panda"))
-    clock = SimulatedClock(controller)
-    controller.servoON()
-    times = []
-    for _ in range(repeats + 1):
-        controller.planner.forget_plans()  # the same move again: planned, not remembered
-        t0 = time.perf_counter()
-        assert controller.moveLinearCartesianRel(LINE_100).id == 0
-        clock.drain()
-        times.append(time.perf_counter() - t0)
-        controller.movePTPJointAbs(READY)
-        clock.drain()
-    return sorted(times[1:])[repeats // 2]  # the first loads the model and seed tables
-
-
-def ruckig_baseline(repeats: int) -> float:
+def ruckig_call():
+    """One bare 7-DoF Ruckig calculate, as a call."""
     otg, trajectory = Ruckig(7), Trajectory(7)
     inp = InputParameter(7)
     inp.current_position = [0.0] * 7
@@ -71,10 +58,31 @@ def ruckig_baseline(repeats: int) -> float:
     inp.max_velocity = [1.0] * 7
     inp.max_acceleration = [6.0] * 7
     inp.max_jerk = [40.0] * 7
-    return median_time(repeats, lambda: otg.calculate(inp, trajectory))
+    return lambda: otg.calculate(inp, trajectory)
 
 
-def plan_time(controller: Controller, command: str, argument, repeats: int) -> float:
+def linear_run_time(repeats: int, baselines: dict) -> tuple[float, dict]:
+    """A 100 mm moveLinearCartesianRel from the ready pose, queued and run to its end
+    (the median; a PTP move back to the ready pose between, not timed)."""
+    controller = Controller(load_profile("panda"))
+    clock = SimulatedClock(controller)
+    controller.servoON()
+
+    def once() -> float:
+        controller.planner.forget_plans()  # the same move again: planned, not remembered
+        t0 = time.perf_counter()
+        assert controller.moveLinearCartesianRel(LINE_100).id == 0
+        clock.drain()
+        elapsed = time.perf_counter() - t0
+        controller.movePTPJointAbs(READY)
+        clock.drain()
+        return elapsed
+
+    once()  # the first loads the model and seed tables
+    return side_by_side(repeats, once, baselines)
+
+
+def plan_time(controller: Controller, command: str, argument, repeats: int, baselines: dict) -> tuple[float, dict]:
     method = getattr(controller, command)
 
     def queue_one():
@@ -84,7 +92,7 @@ def plan_time(controller: Controller, command: str, argument, repeats: int) -> f
         controller.stop()  # nothing has started: the queue is emptied at once
 
     queue_one()  # loads the model and the seed tables once
-    return median_time(repeats, queue_one)
+    return side_by_side(repeats, queue_one, baselines)
 
 
 PROGRAM = """
@@ -135,22 +143,25 @@ def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 200
     controller = Controller(load_profile("panda"))
     controller.servoON()
-    baseline = ruckig_baseline(repeats * 10)
-    fk = fk_jacobian_baseline(controller, repeats * 10)
-    print(f"baselines: a bare Ruckig calculate, 7 DoF, {baseline * 1e6:.2f} us; one FK + frame Jacobian {fk * 1e6:.2f} us")
+    baselines = {"ruckig": ruckig_call(), "fk": fk_jacobian_call(controller)}
+    print("baselines, measured side by side with each figure: a bare Ruckig calculate (7 DoF), "
+          "one FK + frame Jacobian of the Panda")
     cases = [
         ("movePTPJointAbs", JOINT_TARGET),
         ("movePTPCartesianAbs", POSE),
         ("moveLinearCartesianRel", DELTA),
     ]
+    ruckig = []
     for command, argument in cases:
-        t = plan_time(controller, command, argument, repeats)
-        print(f"  {command:24} per queued motion {t / baseline:8.0f}x Ruckig  {t / fk:8.0f}x FK+Jacobian")
-    t = plan_time(controller, "moveLinearCartesianRel", LINE_100, repeats)
-    print(f"  100 mm linear move, planned        {t / fk:8.0f}x FK+Jacobian")
-    t = linear_run_time(max(3, repeats // 20))
-    print(f"  100 mm linear move, planned and run {t / fk:8.0f}x FK+Jacobian")
-    preflight_cost(repeats, baseline)
+        t, base = plan_time(controller, command, argument, repeats, baselines)
+        ruckig.append(base["ruckig"])
+        print(f"  {command:24} per queued motion {t / base['ruckig']:8.0f}x Ruckig  {t / base['fk']:8.0f}x FK+Jacobian"
+              f"   (Ruckig {base['ruckig'] * 1e6:.2f} us, FK+Jacobian {base['fk'] * 1e6:.2f} us)")
+    t, base = plan_time(controller, "moveLinearCartesianRel", LINE_100, repeats, baselines)
+    print(f"  100 mm linear move, planned         {t / base['fk']:8.0f}x FK+Jacobian ({base['fk'] * 1e6:.2f} us)")
+    t, base = linear_run_time(max(20, repeats // 5), baselines)
+    print(f"  100 mm linear move, planned and run {t / base['fk']:8.0f}x FK+Jacobian ({base['fk'] * 1e6:.2f} us)")
+    preflight_cost(repeats, statistics.median(ruckig))
     simulated, wall = simulated_rate()
     print(f"20-motion program on the kinematic backend: {simulated:.2f} s simulated in {wall:.3f} s wall "
           f"= {simulated / wall:.1f} simulated seconds per wall second")
