@@ -7,9 +7,11 @@ A linear move is also given against one Pinocchio FK + frame Jacobian of the
 Panda (the issue's unit for Cartesian work), planned only and planned and run
 on the kinematic backend. Also: simulated seconds per wall second for a
 20-motion program on the kinematic backend. Every figure is a ratio to a
-baseline measured in this run, side by side: a sample of each baseline right
-after each timed call (timing.side_by_side), the ratio of their medians, so a
-host that slows down or speeds up in the middle of the run moves both.
+baseline measured in this run; those of the moves side by side: a sample of
+each baseline right after each timed call (timing.side_by_side), the ratio of
+their medians, so a host that slows down or speeds up in the middle of the run
+moves both (the collision pre-flight's, a share of its plan, to the median of
+those Ruckig samples).
 Usage: python bench/planning.py [REPEATS]
 """
 

@@ -516,22 +516,33 @@ class ArmKinematics:
 
     def _near_solutions(self, q: np.ndarray):
         """Seeds for the solutions of q's pose that lie near q: with the wrist flipped (J4 and J6
-        half a turn on, within their limits, J5 negated: a spherical wrist's other solution, a
-        6-joint arm's), and a little way along the direction of the Jacobian's smallest singular
+        half a turn on, J5 negated: a spherical wrist's other solution, a 6-joint arm's, where the
+        limits allow it), and a little way along the direction of the Jacobian's smallest singular
         value, both ways (across a fold of the arm's reach, where two solutions meet, to the
         other one)."""
         if len(self.index) == 6:
-            flipped = q.copy()
-            j4, j5, j6 = (int(i) for i in self.index[3:6])
-            for j in (j4, j6):
-                flipped[j] += math.pi if flipped[j] + math.pi <= self._q_upper[j] else -math.pi
-            flipped[j5] = -flipped[j5]
-            yield flipped
+            flipped = self._wrist_flipped(q)
+            if flipped is not None:
+                yield flipped
         J = pin.computeFrameJacobian(self.model, self.data, q, self.flange, pin.LOCAL)[:, self._columns_held]
         direction = np.zeros(self.model.nv)
         direction[self._columns_held] = np.linalg.svd(J)[2][-1]
         for side in (FOLD_HOP, -FOLD_HOP):
             yield q + side * direction
+
+    def _wrist_flipped(self, q: np.ndarray) -> np.ndarray | None:
+        """q with J4 and J6 half a turn on (either way) and J5 negated, None when that leaves a
+        joint's limits."""
+        flipped = q.copy()
+        lower, upper = self._q_lower, self._q_upper
+        j4, j5, j6 = (int(i) for i in self.index[3:6])
+        for j in (j4, j6):
+            turned = [v for v in (q[j] + math.pi, q[j] - math.pi) if lower[j] <= v <= upper[j]]
+            if not turned:
+                return None
+            flipped[j] = turned[0]
+        flipped[j5] = -q[j5]
+        return flipped if lower[j5] <= flipped[j5] <= upper[j5] else None
 
     def _wanted(self, flag: int, start_deg) -> _Wanted:
         """What a structFlag asks for: its branch bits required, its label bits (which name
@@ -676,7 +687,7 @@ class ArmKinematics:
                     prefer: bool = False):
         """The start first (for the nearest solution), then stored configurations on the wanted
         branch whose flange pose is nearest the target, with the redundant joint at the held angle.
-        prefer (the search for a flag's labels, which has the start's solution already): not the
+        prefer (the search for a flag's labels, which began from the start already): not the
         start, and those with the flag's labels too (whole turns aside) before the others."""
         if not prefer and (wanted is None or wanted.fits(self._flag_of_start(start))):
             yield start, START_ITERATIONS
