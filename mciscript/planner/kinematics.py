@@ -335,7 +335,7 @@ class ArmKinematics:
             return HALF_TURN < (angle - bit.below) % 360.0 < 360.0 - HALF_TURN_MARGIN
         if bit.turn:  # negative, by more than the margin: a joint at 0 (the ready pose's J1) has it clear
             return angle < -HALF_TURN_MARGIN
-        return angle < bit.below
+        return angle < bit.below - HALF_TURN_MARGIN  # (the same margin: a pose taught at the edge comes back)
 
     def manipulability(self, joints_deg) -> float:
         """sqrt(det(J Jᵀ)) of the joints IK moves (the redundant joint held), in m-rad units."""
