@@ -60,11 +60,11 @@ NEWTON_DAMPING = 1e-12  # only keeps the solve defined on an exactly singular Ja
 # A whole-turn bit is set past half a turn from the start value, and a little more: exactly half
 # a turn away (a wrist flipped from the start) both turns are equally far, and the numerical
 # IK's last digits (its tolerances allow some 1e-3 degree) must not decide which the bit names.
-HALF_TURN = 180.0 + 0.01  # degrees
-# A half_turn bit keeps the same margin at both its edges, and a turn bit at its edge, 0: a joint at
-# 0 or 180 degrees (the start's J4, the ready pose's J1) has it clear whichever side of the edge
-# the IK's last digits put it.
-HALF_TURN_MARGIN = HALF_TURN - 180.0
+EDGE_MARGIN = 0.01  # degrees
+HALF_TURN = 180.0 + EDGE_MARGIN  # degrees
+# Every bit that looks at one joint keeps that margin at its edges (a half_turn bit at both, a
+# turn bit at 0, a joint bit at `below`): a joint at the edge (the ready pose's J1 at 0, a pose
+# taught there) has it clear whichever side of the edge the IK's last digits put it.
 
 
 def urdf_path(profile: RobotProfile) -> str:
@@ -332,10 +332,10 @@ class ArmKinematics:
         if bit.whole_turn:
             return abs(angle - self.profile.start[bit.joint]) > HALF_TURN
         if bit.half_turn:  # modulo a whole turn within the half turn under `below` (0: -180 < angle < 0)
-            return HALF_TURN < (angle - bit.below) % 360.0 < 360.0 - HALF_TURN_MARGIN
+            return HALF_TURN < (angle - bit.below) % 360.0 < 360.0 - EDGE_MARGIN
         if bit.turn:  # negative, by more than the margin: a joint at 0 (the ready pose's J1) has it clear
-            return angle < -HALF_TURN_MARGIN
-        return angle < bit.below - HALF_TURN_MARGIN  # (the same margin: a pose taught at the edge comes back)
+            return angle < -EDGE_MARGIN
+        return angle < bit.below - EDGE_MARGIN
 
     def manipulability(self, joints_deg) -> float:
         """sqrt(det(J Jᵀ)) of the joints IK moves (the redundant joint held), in m-rad units."""
