@@ -26,6 +26,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # for tests.round_trip
 
+from timing import baseline_sample  # bench/timing.py (the script's folder is on sys.path)
+
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix
 from mciscript.planner.kinematics import ArmKinematics
 from mciscript.profile import load_profile
@@ -50,17 +52,14 @@ def targets(kin, profile, count: int, free: bool, rng):
     return found
 
 
-def iteration_baseline(kin, profile, n: int = 20) -> float:
+def iteration_call(kin, profile):
     """One Pinocchio forward kinematics + frame Jacobian (the model calls of one IK iteration),
-    the mean of n in a row."""
+    as a call."""
     import pinocchio as pin
 
     q = kin._q(profile.start)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        pin.framesForwardKinematics(kin.model, kin.data, q)
-        pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL)
-    return (time.perf_counter() - t0) / n
+    return lambda: (pin.framesForwardKinematics(kin.model, kin.data, q),
+                    pin.computeFrameJacobian(kin.model, kin.data, q, kin.flange, pin.LOCAL))
 
 
 def run(name: str, count: int, free: bool) -> None:
@@ -70,12 +69,13 @@ def run(name: str, count: int, free: bool) -> None:
     base = HgMatrix.identity()
     rng = np.random.default_rng(12)
     poses = targets(kin, profile, count, free, rng)
+    iteration = iteration_call(kin, profile)
     times, baselines, position_errors, rotation_errors, solved = [], [], [], [], 0
     for pose in poses:
         t0 = time.perf_counter()
         result = kin.solve(pose, profile.start, base, tool)
         times.append(time.perf_counter() - t0)
-        baselines.append(iteration_baseline(kin, profile))
+        baselines.append(baseline_sample(iteration))  # side by side with the solve
         if result.joints is None:
             continue
         solved += 1

@@ -29,8 +29,13 @@ def side_by_side(repeats: int, fn, baselines: dict) -> tuple[float, dict]:
         measured = fn()
         times.append(measured if isinstance(measured, float) else time.perf_counter() - t0)
         for name, baseline in baselines.items():
-            t0 = time.perf_counter()
-            for _ in range(BASELINE_CALLS):
-                baseline()
-            samples[name].append((time.perf_counter() - t0) / BASELINE_CALLS)
+            samples[name].append(baseline_sample(baseline))
     return statistics.median(times), {name: statistics.median(v) for name, v in samples.items()}
+
+
+def baseline_sample(baseline) -> float:
+    """One sample of a baseline: the mean wall time of BASELINE_CALLS calls in a row."""
+    t0 = time.perf_counter()
+    for _ in range(BASELINE_CALLS):
+        baseline()
+    return (time.perf_counter() - t0) / BASELINE_CALLS
