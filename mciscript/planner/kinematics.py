@@ -15,6 +15,7 @@ seeds, keeping joint limits. structFlag bits are defined by the profile
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import math
 import operator
@@ -95,6 +96,12 @@ def to_se3(m: HgMatrix) -> pin.SE3:
             _SE3_CACHE.pop(next(iter(_SE3_CACHE)))
         _SE3_CACHE[m] = found
     return found.copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _offset_length(offset: HgMatrix) -> float:
+    """How far an offset (a tool's) moves a point from the frame's origin (m)."""
+    return math.hypot(*to_se3(offset).translation)
 
 
 def _make_se3(m: HgMatrix) -> pin.SE3:
@@ -224,6 +231,7 @@ class ArmKinematics:
         if revolute and serial:
             beyond = {joint: sum(segments[k:]) for k, joint in enumerate(joint_ids)}
             self._arm_lengths = np.array([beyond[self.model.getJointId(j.urdf_name)] for j in self.profile.joints])
+        self._arm_length_list = None if self._arm_lengths is None else self._arm_lengths.tolist()
         return points[0], sum(segments)
 
     def travel_bound(self, start_deg, end_deg, tool: HgMatrix) -> float | None:
@@ -232,11 +240,13 @@ class ArmKinematics:
         most |dq| times the point's distance from its axis, which the chain's length from that
         joint to the flange (and the tool's offset) bounds. None when the arm has a prismatic
         joint or is not one chain."""
-        if self._arm_lengths is None:
+        lengths = self._arm_length_list
+        if lengths is None:
             return None
-        turns = np.radians(np.abs(np.subtract(end_deg, start_deg)))
-        offset = math.hypot(*to_se3(tool).translation)
-        return float(turns @ (self._arm_lengths + offset)) * 1000.0
+        offset = _offset_length(tool)
+        # (in plain floats: numpy's overhead on seven numbers was most of the bound's time)
+        return sum(math.radians(abs(b - a)) * (length + offset)
+                   for a, b, length in zip(start_deg, end_deg, lengths)) * 1000.0
 
     @property
     def axis_distance_bounds(self) -> np.ndarray | None:

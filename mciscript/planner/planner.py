@@ -201,22 +201,23 @@ class Planner:
         move is, when both its ends are inside by half the bound on the control point's travel
         along it (kinematics.travel_bound); a piece that is not is halved, up to BOX_PIECES pieces.
         False: not proven (the samples decide)."""
-        kin, box = self.kinematics, settings.soft_limit_cartesian
+        kin = self.kinematics
         tool = settings.control_point_offset
         travel = kin.travel_bound(path.start, path.end, tool)
         if travel is None:
             return False
         base, tool_point = to_se3(settings.base_offset), to_se3(tool).translation
-        q = np.zeros((2, kin.model.nq))
-        q[:, kin.index] = np.radians((path.start, path.end))
-        start, turn = q[0], q[1] - q[0]
+        (xl, xu), (yl, yu), (zl, zu) = ((limit.lower, limit.upper) for limit in settings.soft_limit_cartesian)
+        start, end = kin._q(path.start), kin._q(path.end)
         ends = {}
 
         def inside(s: float, half: float) -> bool:
             point = ends.get(s)
             if point is None:
-                point = ends[s] = self._control_point_position(start + s * turn, base, tool_point)
-            return all(limit.lower + half <= v <= limit.upper - half for v, limit in zip(point, box))
+                q = start if s == 0.0 else end if s == 1.0 else start + s * (end - start)
+                point = ends[s] = self._control_point_position(q, base, tool_point)
+            x, y, z = point
+            return xl + half <= x <= xu - half and yl + half <= y <= yu - half and zl + half <= z <= zu - half
 
         pieces = [(0.0, 1.0)]
         while pieces:
