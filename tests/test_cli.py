@@ -287,3 +287,16 @@ def test_control_characters_of_a_source_line_are_shown_harmlessly_in_an_error(tm
     excerpt = err.getvalue().splitlines()[1:3]
     assert excerpt == ["    x = 1 +\u241b]0;pwned\u2407 \ufffd", "           ^"]
     assert not any(ch in err.getvalue() for ch in "\x1b\x07\u202e")
+
+
+def test_an_error_message_quoting_the_programs_text_sends_no_escape_sequence(tmp_path):
+    """The message itself (an assert's text, an include's file name) is shown as the source line is."""
+    for text, code in [('assert false, "\x1b[31mRED\x1b[0m"\n', 1), ('include "\x1b]0;pwned\x07.mci"\n', 3),
+                       ('assert false, ["\x1b[2J"]\n', 1)]:
+        path = tmp_path / "esc.mci"
+        path.write_bytes(text.encode())
+        out, err = io.StringIO(), io.StringIO()
+        assert main(["run", "--backend", "kinematic", str(path)], out, err) == code
+        header = err.getvalue().splitlines()[0]
+        assert "\u241b" in header, header  # the message quotes the text, ESC as its picture
+        assert not any(ch in err.getvalue() for ch in "\x1b\x07"), err.getvalue()
