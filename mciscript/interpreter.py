@@ -311,8 +311,27 @@ class Interpreter:
         if work >= ELEMENTS_PER_STEP:
             self.steps += work // ELEMENTS_PER_STEP
             if self.steps > self.step_budget:
-                raise self.error(ctx, node, f"the step budget of {self.step_budget} loop iterations and calls is used up "
-                                            f"(long lists count too: a step per {ELEMENTS_PER_STEP:,} elements)")
+                raise self._list_budget_error(ctx, node)
+
+    def _list_budget_error(self, ctx: _Context, node: ast.Node) -> MciError:
+        return self.error(ctx, node, f"the step budget of {self.step_budget} loop iterations and calls is used up "
+                                     f"(long lists count too: a step per {ELEMENTS_PER_STEP:,} elements)")
+
+    def _lists_equal(self, ctx: _Context, node: ast.Node, a: tuple, b: tuple) -> bool:
+        """a == b for two lists, the elements compared (nested ones as often as they are) counted
+        against the step budget as charge counts them: a list holding another twice at each
+        level is quick to build and exponentially long to compare."""
+        budget = self.step_budget
+        # (the most elements that leave the steps within the budget)
+        limit = math.inf if budget == math.inf else (budget - self.steps + 1) * ELEMENTS_PER_STEP - 1
+        try:
+            same, work = V.lists_equal(a, b, limit)
+        except V.TooMuchWork:
+            self.steps = budget + 1
+            raise self._list_budget_error(ctx, node) from None
+        if budget != math.inf:
+            self.steps += work // ELEMENTS_PER_STEP
+        return same
 
     def _loop_step(self, where):
         self.where = where
@@ -556,12 +575,15 @@ class Interpreter:
         right = self.compile_expr(node.right, ctx)
         if op in ("and", "or"):
             return self.compile_logic(node, ctx, left, right)
-        if op == "==":
-            equal = V.equal
-            return lambda env: equal(left(env), right(env))
-        if op == "!=":
-            equal = V.equal
-            return lambda env: not equal(left(env), right(env))
+        if op in ("==", "!="):
+            equal, lists_equal, negated = V.equal, self._lists_equal, op == "!="
+
+            def equality(env):
+                a, b = left(env), right(env)
+                same = lists_equal(ctx, node, a, b) if type(a) is tuple and type(b) is tuple else equal(a, b)
+                return same is not negated
+
+            return equality
         op_start = node.op_start
 
         def fail(e: V.OpError):

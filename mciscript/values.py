@@ -157,6 +157,31 @@ def equal(a: object, b: object) -> bool:
     return a == b
 
 
+class TooMuchWork(Exception):
+    """lists_equal went through more elements than it was allowed."""
+
+
+def lists_equal(a: tuple, b: tuple, limit: float) -> tuple[bool, int]:
+    """equal for two lists, and how many elements it went through (nested ones as often as they
+    are compared); TooMuchWork as soon as that passes limit. Without recursion: a list nested
+    deeper than Python's stack compares too. (The same order as equal: left to right, depth first.)"""
+    work = 0
+    pending = [(a, b)]
+    while pending:
+        x, y = pending.pop()
+        if type(x) is not tuple or type(y) is not tuple or x is y:
+            if not equal(x, y):
+                return False, work
+            continue
+        if len(x) != len(y):
+            return False, work
+        work += len(x)
+        if work > limit:
+            raise TooMuchWork
+        pending.extend(zip(reversed(x), reversed(y)))
+    return True, work
+
+
 def compare(op: str, a: object, b: object) -> bool:
     ta, tb = type(a), type(b)
     if not ((ta is float and tb is float) or (ta is str and tb is str)):

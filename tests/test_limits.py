@@ -230,3 +230,25 @@ def test_a_single_long_list_can_use_up_the_step_budget(tmp_path):
 def test_without_a_step_budget_long_lists_are_not_counted(tmp_path):
     code, out, err = run(tmp_path, "l = range(100000)\nrepeat 2000 { x = l * 2 }\nprint len(x)\n")
     assert (code, out) == (0, "100000\n"), err
+
+
+def test_comparing_lists_counts_against_the_step_budget(tmp_path):
+    program = "a = range(300000)\nb = range(300000)\nrepeat 5 {\n    x = a == b\n}\n"  # each list 30 steps
+    assert run(tmp_path, program.replace("a == b", "1"), "--step-budget", "200")[0] == 0
+    code, _, err = run(tmp_path, program, "--step-budget", "200")
+    assert code == 1 and "p.mci:4:9: error: the step budget of 200 loop iterations and calls is used up" in err
+
+
+def test_nested_lists_count_as_often_as_they_are_compared(tmp_path):
+    # found in review: a list holding another twice at each level is 40 steps to build and 2**40
+    # elements to compare; the comparison hung with any step budget
+    program = "a = [1]\nb = [1]\nrepeat 40 {\n    a = [a, a]\n    b = [b, b]\n}\nprint a != b\n"
+    code, _, err = run(tmp_path, program, "--step-budget", "100")
+    assert code == 1 and "p.mci:7:7: error: the step budget of 100 loop iterations and calls is used up" in err
+
+
+def test_lists_nested_deeper_than_pythons_stack_compare(tmp_path):
+    program = ("a = [1]\nb = [1]\nrepeat 100000 {\n    a = [a]\n    b = [b]\n}\n"
+               "print a == b, a != b, [1, [2, \"x\"]] == [1, [2, \"y\"]], [[1, 2]] == [[1, 2]]\n")
+    code, out, err = run(tmp_path, program)
+    assert (code, out) == (0, "true false false true\n"), err
