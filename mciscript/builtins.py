@@ -203,6 +203,11 @@ def _len(args: tuple, kwargs: dict) -> float:
     return float(len(v))
 
 
+def _how_many(count: int) -> str:
+    """A count for a message: in full up to 15 digits, else as a float's three digits."""
+    return f"{count:,}" if count < 10**15 else f"{float(min(count, 10**308)):.3g}"
+
+
 def _range(args: tuple, kwargs: dict) -> tuple:
     for i, v in enumerate(args):
         if type(v) is not float or not v.is_integer():
@@ -216,7 +221,7 @@ def _range(args: tuple, kwargs: dict) -> tuple:
         raise ArgError("the step of range cannot be 0", 2)
     count = max(0, (stop - start + step - (1 if step > 0 else -1)) // step)
     if count > MAX_RANGE:
-        raise ArgError(f"range of {count} numbers is more than the limit of {MAX_RANGE}")
+        raise ArgError(f"range of {_how_many(count)} numbers is more than the limit of {MAX_RANGE:,}")
     return tuple(float(v) for v in range(start, stop, step))
 
 

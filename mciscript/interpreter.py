@@ -201,7 +201,7 @@ class Interpreter:
                 shown = V.format_value(t) if type(t) is float else V.a_type_name(t)
                 raise self.error(ctx, node.seconds, f"wait takes a time in seconds (a number from 0 up), not {shown}")
             if t > MAX_WAIT:
-                raise self.error(ctx, node.seconds, f"wait {V.format_number(t)} is longer than the limit of {MAX_WAIT} s")
+                raise self.error(ctx, node.seconds, f"wait {V.format_number(t)} is longer than the limit of {V.format_number(MAX_WAIT)} s")
             self.where = where
             self.trace_line(node, ctx, f"wait {V.format_number(t)}")
             try:

@@ -37,7 +37,7 @@ _TOKEN_RE = re.compile(
   | (?P<comment>\#[^\n]*)
   | (?P<newline>\n)
   | (?P<number>(?:\d+(?:\.\d+)?|\.\d+)(?:[eE][+-]?\d+)?)(?![A-Za-z0-9_.])
-  | (?P<badnumber>\d[A-Za-z0-9_.]*|\.\d[A-Za-z0-9_.]*)
+  | (?P<badnumber>(?:\d|\.\d)[A-Za-z0-9_.]*(?:(?<=[eE])[+-][A-Za-z0-9_.]*)?)  # (with an exponent's sign: 1e+)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<string>"[^"\\\n]*+(?:\\[^\n][^"\\\n]*+)*+")
   | (?P<badstring>"[^"\\\n]*+(?:\\[^\n][^"\\\n]*+)*+\\?)

@@ -295,7 +295,9 @@ def test_include_runs_another_file_here(tmp_path):
         ("print frame(0, 0, 0, 1e999, 0, 0)", "frame: roll must be a finite angle, not inf"),
         ("x = 1e308 * 10\nprint pose(0, 0, 0, x, 0, 0)", "pose: roll must be a finite angle, not inf"),
         ("print pose(0, 0, 0, 0, 0, 0) with yaw = 1e999", "field 'yaw' must be a finite angle, not inf"),
-        ("print range(1e19)", "range of 10000000000000000000 numbers is more than the limit of 10000000"),
+        ("print range(1e19)", "range of 1e+19 numbers is more than the limit of 10,000,000"),
+        ("print range(-1e308, 1e308)", "range of 1e+308 numbers is more than the limit of 10,000,000"),
+        ("print range(12345678)", "range of 12,345,678 numbers is more than the limit of 10,000,000"),
         ("print range(-1e300, 0, 1e299)", "range of 10 numbers"),
     ],
 )

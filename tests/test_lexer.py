@@ -56,6 +56,8 @@ def test_tokens(text, expected):
         ('x = "a\\qb"', "unknown escape '\\q'", 7),
         ("x = 12abc", "malformed number '12abc'", 5),
         ("x = 1.2.3", "malformed number '1.2.3'", 5),
+        ("x = 1e+", "malformed number '1e+'", 5),
+        ("x = 2E-3x", "malformed number '2E-3x'", 5),
         ("x = 3 @ 4", "unexpected character '@'", 7),
         ("x = $", "unexpected character '$'", 5),
         ("x = \x00", "unexpected character", 5),

@@ -64,7 +64,7 @@ def test_a_million_element_list(tmp_path):
 
 def test_a_range_above_the_limit_is_a_clean_error(tmp_path):
     code, _, err = run(tmp_path, "l = range(100000000)\n")
-    assert code == 1 and "range of 100000000 numbers is more than the limit" in err
+    assert code == 1 and "range of 100,000,000 numbers is more than the limit" in err
 
 
 def test_recursion_beyond_the_limit_is_a_clean_error(tmp_path):
@@ -252,3 +252,8 @@ def test_lists_nested_deeper_than_pythons_stack_compare(tmp_path):
                "print a == b, a != b, [1, [2, \"x\"]] == [1, [2, \"y\"]], [[1, 2]] == [[1, 2]]\n")
     code, out, err = run(tmp_path, program)
     assert (code, out) == (0, "true false false true\n"), err
+
+
+def test_a_wait_beyond_its_limit_is_an_error_that_names_the_limit(tmp_path):
+    code, _, err = run(tmp_path, "wait 3601\n")
+    assert code == 1 and "p.mci:1:6: error: wait 3601 is longer than the limit of 3600 s" in err
