@@ -574,6 +574,17 @@ def test_sync_timeout(panda):
     assert clock.sync(NAN).id == VALUE_ERR
 
 
+def test_a_sync_timeout_while_the_arm_brakes_after_a_stop_says_so(panda):
+    clock = SimulatedClock(panda)
+    queue_a_long_motion(panda)
+    clock.wait(0.5)
+    panda.stop()  # the queue is discarded; the arm brakes to rest
+    assert panda.is_stopping() and panda.is_moving()
+    result = clock.sync(0.0)
+    assert (result.id, result.comment) == (STATUS_ERR, "sync timed out after 0 s while the arm was still braking")
+    assert clock.sync().id == OK
+
+
 def test_wait_refuses_negative_time(panda):
     with pytest.raises(ValueError):
         SimulatedClock(panda).wait(-0.5)

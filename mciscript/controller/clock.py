@@ -39,8 +39,10 @@ def _check_timeout(timeout: float | None) -> ReturnId | None:
     return ReturnId(VALUE_ERR, f"sync timeout {fmt(timeout)} s must be a finite number, 0 or more")
 
 
-def _timed_out(timeout: float) -> ReturnId:
-    return ReturnId(STATUS_ERR, f"sync timed out after {fmt(timeout)} s with motion still queued")
+def _timed_out(timeout: float, braking: bool = False) -> ReturnId:
+    """braking: after a stop, the queue discarded, while the arm brakes to rest."""
+    what = "while the arm was still braking" if braking else "with motion still queued"
+    return ReturnId(STATUS_ERR, f"sync timed out after {fmt(timeout)} s {what}")
 
 
 class TimeLimitReached(Exception):
@@ -93,7 +95,7 @@ class Clock:
             if deadline is not None:
                 remaining = deadline - self.now()
                 if remaining <= _TIME_EPSILON:
-                    return _timed_out(timeout)
+                    return _timed_out(timeout, self.controller.is_stopping())
                 step = min(step, remaining)
             self._pass_time(self._left_before_limit(step))
             if not self.controller.is_idle():
@@ -188,7 +190,7 @@ class LoopClock(Clock):
             return PAUSED
         if outcome == "deadline":
             if timeout_at <= self.time_limit:
-                return _timed_out(timeout)
+                return _timed_out(timeout, self.controller.is_stopping())
             self._check_time_limit()
         return self._after_sync()
 

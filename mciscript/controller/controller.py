@@ -157,6 +157,10 @@ class Controller:
         """Motions queued and not finished, the one running included."""
         return self.kernel.queue_length()
 
+    def is_stopping(self) -> bool:
+        """Braking to rest after a stop (or servo off), the queue discarded."""
+        return self.kernel.is_stopping()
+
     @property
     def planner(self) -> Planner:
         """The planner, made when first needed (it loads the robot model)."""

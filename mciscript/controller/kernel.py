@@ -209,6 +209,10 @@ class MotionKernel:
         """Motions queued and not finished, the one running included."""
         return len(self.queue) + (self.active is not None)
 
+    def is_stopping(self) -> bool:
+        """Braking to rest after a stop (or servo off), the queue discarded."""
+        return self.active is not None and self.active.stopping and not self.queue
+
     def queued_end(self) -> tuple[float, ...]:
         """Where the next queued motion starts: the end of the last arm motion in the queue,
         or the commanded position when nothing is queued."""
