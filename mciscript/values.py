@@ -250,7 +250,15 @@ def multiply(a: object, b: object) -> object:
         return CarPosWithElbow(a.compose(b.carPos), b.elbow, b.structFlag)
     if ta is CarPosWithElbow and tb is HgMatrix:
         return CarPosWithElbow(a.carPos.compose(b), a.elbow, a.structFlag)
+    if (ta is tuple and tb is float) or (ta is float and tb is tuple):
+        raise _not_all_numbers("*", a if ta is tuple else b)
     raise OpError(f"'*' cannot multiply {a_type_name(a)} by {a_type_name(b)}")
+
+
+def _not_all_numbers(op: str, values: tuple) -> OpError:
+    """A list that an operator would take element-wise holds something else than numbers."""
+    other = next(v for v in values if type(v) is not float)
+    return OpError(f"'{op}' works element-wise on lists of numbers only, and this list holds {a_type_name(other)}")
 
 
 def divide(a: object, b: object) -> object:
@@ -259,6 +267,8 @@ def divide(a: object, b: object) -> object:
         if b == 0.0:
             raise OpError("division by zero")
         return a / b if ta is float else tuple(x / b for x in a)
+    if ta is tuple and tb is float:
+        raise _not_all_numbers("/", a)
     raise OpError(f"'/' cannot divide {a_type_name(a)} by {a_type_name(b)}")
 
 

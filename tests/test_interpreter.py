@@ -328,3 +328,16 @@ def test_a_multi_line_assert_prints_its_condition_on_one_line():
 
 def test_a_huge_ulong_is_refused_with_a_short_comment():
     assert out("try setSpeedJoint 1e300\nprint rc") == ['VALUE_ERR "spdRatio must be a whole number from 0 to 4294967295, not 1e+300"']
+
+
+@pytest.mark.parametrize(
+    "program, message",
+    [
+        ('x = [1, "a"] * 2', "'*' works element-wise on lists of numbers only, and this list holds a string"),
+        ("x = 2 * [[1], 2]", "'*' works element-wise on lists of numbers only, and this list holds a list"),
+        ('x = [1, "a"] / 2', "'/' works element-wise on lists of numbers only, and this list holds a string"),
+        ('x = [1, 2] * "a"', "'*' cannot multiply a list by a string"),
+    ],
+)
+def test_a_list_that_is_not_all_numbers_is_named_as_such_by_an_element_wise_operator(program, message):
+    assert message in runtime_error(program)[2]
