@@ -298,6 +298,8 @@ def run_tests(paths: list[str], update: bool, verbose: bool, stdout: TextIO) -> 
     if missing:
         raise UsageError(f"mci: no such file or folder: {missing[0]}")
     programs = find_programs(paths)
+    if not programs:  # (a wrong folder would pass with nothing tested)
+        raise UsageError(f"mci: no programs to test in {', '.join(paths)} (.mci files whose name does not start with _)")
     passed = failed = 0
     for path in programs:
         result = run_golden(path, update=update)

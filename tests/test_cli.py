@@ -81,6 +81,12 @@ def test_wrong_command_lines_exit_2(argv, message):
     assert message in err
 
 
+def test_a_test_run_with_no_program_to_test_is_a_usage_error_not_a_pass(tmp_path):
+    (tmp_path / "_library.mci").write_text("x = 1\n")
+    code, out, err = mci("test", str(tmp_path))
+    assert (code, out) == (2, "") and f"no programs to test in {tmp_path}" in err
+
+
 def test_run_of_a_folder_is_a_usage_error(tmp_path):
     code, _, err = mci("run", str(tmp_path))
     assert code == 2 and "is a folder" in err
