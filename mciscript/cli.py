@@ -273,6 +273,7 @@ def _check_outputs(options, program: str | None, included: list[str] = ()) -> No
 def _run_to_the_end(interpreter, program, resolution, controller, clock, options, outputs, stdout, stderr) -> int:
     from mciscript.backends import BackendError
     from mciscript.controller.clock import TimeLimitReached
+    from mciscript.recording import RecordWriteError
 
     try:
         interpreter.run(program, resolution)
@@ -300,6 +301,12 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         where = interpreter.location_text()
         stderr.write(f"{where + ': ' if where else ''}error: {e}\n")
         return EXIT_BACKEND
+    except RecordWriteError as e:  # the record could not be written on as time passed: stop there
+        _stop_arm(controller, clock)
+        outputs.failed = True
+        where = interpreter.location_text()
+        stderr.write(f"{where + ': ' if where else ''}error: {e}; the arm was stopped\n")
+        return EXIT_RUNTIME
     except BaseException:  # a bug of ours or an I/O failure: the arm still must not be left moving
         _stop_arm(controller, clock)
         raise

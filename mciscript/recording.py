@@ -11,6 +11,7 @@ the source line of the command that queued them.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 from dataclasses import dataclass, field
 from typing import TextIO
@@ -32,6 +33,10 @@ class Row:
     pose: tuple[float, float, float, float, float, float]
     gripper: float
     state: int
+
+
+class RecordWriteError(Exception):
+    """The record's file could not be written on (a full disk): the run stops there."""
 
 
 @dataclass
@@ -86,10 +91,17 @@ class Recorder:
                   controller.gripper_opening, controller.getState()[1])
         self.rows.append(row)
         if self._writer is not None:
-            self._writer.writerow(
-                [_cell(row.time, 4)] + [_cell(v) for v in (*row.commanded, *row.measured, *row.pose, row.gripper)] + [row.state]
-            )
-            self.csv_file.flush()
+            try:
+                self._writer.writerow(
+                    [_cell(row.time, 4)] + [_cell(v) for v in (*row.commanded, *row.measured, *row.pose, row.gripper)] + [row.state]
+                )
+                self.csv_file.flush()
+            except OSError as e:  # a full disk: the rows so far stay in the file, and in memory for the plot
+                self._writer = None
+                with contextlib.suppress(OSError):
+                    self.csv_file.close()
+                raise RecordWriteError(f"cannot write the record {self.csv_file.name}: {e.strerror or e} "
+                                       "(the file ends here)") from None
 
     def forget_pending(self) -> None:
         """Calls accepted but discarded (stop, alarm) never start."""

@@ -35,6 +35,7 @@ from mciscript.interpreter import Interpreter
 from mciscript.lexer import KEYWORDS, tokenize
 from mciscript.loader import load_program
 from mciscript.marshal import from_mci
+from mciscript.recording import RecordWriteError
 from mciscript.mcitypes import OK, STATE_MOVING, STATE_PAUSED, STATE_SERVO_ON
 from mciscript.parser import parse_echo, parse_recovering
 from mciscript.source import Source
@@ -157,6 +158,9 @@ class Session:
             self.failed(e.format(), e)
         except BackendError as e:  # the backend failed while time passed (wait, sync)
             self.failed(f"error: the backend failed: {e}", e)
+        except RecordWriteError as e:  # --record's file, as time passed (a full disk): the session goes on
+            where = interpreter.location_text()
+            self.failed(f"{where + ': ' if where else ''}error: {e}", e)
         except RecursionError as e:
             where = interpreter.location_text()
             self.failed(f"{where + ': ' if where else ''}error: the input nests too deeply for the interpreter", e)

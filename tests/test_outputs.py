@@ -85,6 +85,46 @@ def test_a_full_disk_on_stdout_is_a_message_not_an_internal_error(tmp_path):
     assert last[1:8] == last[8:15]  # the arm was brought to rest and the record finished
 
 
+class FillingUp(io.StringIO):
+    """A record's file on a disk that fills up after a few rows."""
+
+    name = "r.csv"
+
+    def __init__(self):
+        super().__init__()
+        self.flushes = 0
+
+    def flush(self):
+        self.flushes += 1
+        if self.flushes > 5:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_a_record_that_fills_the_disk_stops_the_run_where_it_was_and_keeps_the_plot(tmp_path, monkeypatch):
+    from mciscript import cli
+
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp())
+    plot = tmp_path / "r.png"
+    code, out, err = run(tmp_path, "--record", "r.csv", "--plot", str(plot))
+    assert (code, out) == (1, "")  # the sync at line 3 did not return
+    assert err == (f"{tmp_path / 'p.mci'}:3: error: cannot write the record r.csv: No space left on device "
+                   "(the file ends here); the arm was stopped\n")
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_repl_says_the_record_fills_the_disk_and_goes_on(tmp_path, monkeypatch):
+    from mciscript import cli
+
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp())
+    monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM + PROGRAM))
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["repl", "--backend", "kinematic", "--record", "r.csv"], out, err)
+    assert (code, out.getvalue()) == (1, "done\ndone\n")
+    assert err.getvalue().startswith("<stdin>:3: error: cannot write the record r.csv: No space left on device "
+                                     "(the file ends here)\n"), err.getvalue()
+    assert "internal error" not in err.getvalue()
+
+
 def test_the_repl_writes_the_record_and_plot_of_its_session(tmp_path, monkeypatch):
     record, plot = tmp_path / "r.csv", tmp_path / "r.png"
     monkeypatch.setattr("sys.stdin", io.StringIO(PROGRAM))
