@@ -246,7 +246,12 @@ class Interpreter:
                 return
             if ok is not False:
                 raise self.error(ctx, node.condition, f"assert needs a condition (true or false), not {V.a_type_name(ok)}")
-            detail = V.format_value(message(env)) if message is not None else text
+            detail = text
+            if message is not None:
+                try:
+                    detail = V.format_value(message(env))
+                except V.OpError as e:  # (a list too large or too deep to show)
+                    detail = f"{text} (its message cannot be shown: {e})"
             raise self.error(ctx, node, f"assertion failed: {detail}")
 
         return assert_

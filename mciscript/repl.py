@@ -39,7 +39,7 @@ from mciscript.recording import RecordWriteError
 from mciscript.mcitypes import OK, STATE_MOVING, STATE_PAUSED, STATE_SERVO_ON
 from mciscript.parser import parse_echo, parse_recovering
 from mciscript.source import Source
-from mciscript.values import ALL_FIELD_NAMES, format_number, repr_value
+from mciscript.values import ALL_FIELD_NAMES, OpError, format_number, repr_value
 
 SOURCE_NAME = "<stdin>"
 PROMPT = "mci> "
@@ -283,7 +283,11 @@ class Session:
             definition = proc.source.text[proc.node.start:proc.node.end]
             return f"{name}({', '.join(proc.params)}): a procedure defined at {proc.source.name}:{line}\n\n{definition}"
         if name in self.interpreter.globals:
-            return f"{name}: a variable, now {repr_value(self.interpreter.globals[name])}"
+            try:
+                shown = repr_value(self.interpreter.globals[name])
+            except OpError as e:
+                shown = f"a value that cannot be shown ({e})"
+            return f"{name}: a variable, now {shown}"
         if name in self.known_globals:
             return f"{name}: a variable, not set yet"
         return None

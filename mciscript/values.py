@@ -77,9 +77,12 @@ MAX_PRINTED_ELEMENTS = 1_000_000  # formatting takes about 0.4 µs a number: 1,0
 
 def repr_value(value: object) -> str:
     """A value in the form that builds it again (strings quoted)."""
-    if type(value) is tuple and _element_count(value) > MAX_PRINTED_ELEMENTS:
-        raise OpError(f"the list is too large to print (more than {MAX_PRINTED_ELEMENTS:,} elements, nested ones counted)")
-    return _repr(value)
+    try:
+        if type(value) is tuple and _element_count(value) > MAX_PRINTED_ELEMENTS:
+            raise OpError(f"the list is too large to print (more than {MAX_PRINTED_ELEMENTS:,} elements, nested ones counted)")
+        return _repr(value)
+    except RecursionError:  # (a list in a list ... tens of thousands deep; the program itself is fine)
+        raise OpError("the list is nested too deeply to show") from None
 
 
 def _element_count(value: tuple) -> int:

@@ -341,3 +341,17 @@ def test_a_huge_ulong_is_refused_with_a_short_comment():
 )
 def test_a_list_that_is_not_all_numbers_is_named_as_such_by_an_element_wise_operator(program, message):
     assert message in runtime_error(program)[2]
+
+
+@pytest.mark.parametrize("value, why", [
+    ("range(2000000)", "the list is too large to print (more than 1,000,000 elements, nested ones counted)"),
+    ("deep", "the list is nested too deeply to show"),
+])
+def test_an_assert_whose_message_cannot_be_shown_still_fails_with_its_condition(value, why):
+    program = f"deep = [1]\nrepeat 100000 {{\n    deep = [deep]\n}}\nassert 1 > 2, {value}\n"
+    assert runtime_error(program) == (5, 1, f"assertion failed: 1 > 2 (its message cannot be shown: {why})")
+
+
+def test_printing_a_list_nested_too_deeply_is_an_error_that_says_so():
+    program = "deep = [1]\nrepeat 100000 {\n    deep = [deep]\n}\nprint deep\n"
+    assert runtime_error(program) == (5, 1, "the list is nested too deeply to show")

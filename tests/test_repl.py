@@ -439,6 +439,13 @@ def test_help_on_the_sessions_names_and_unknown_ones():
     assert err == "help: no command, keyword or name 'movePTPJointAbz' (did you mean 'movePTPJointAbs'?)\n"
 
 
+def test_help_on_a_variable_too_large_to_show_says_so():
+    s = _session()
+    code, out, err = _run(s, "big = range(2000000)\nhelp big\n")
+    assert (code, err) == (0, "")
+    assert "big: a variable, now a value that cannot be shown (the list is too large to print" in out
+
+
 def test_status_shows_the_arm_without_changing_rc():
     s = _session()
     code, out, err = _run(s, "try setSpeedJoint 150\nservoON\ntry resume\nstatus\nprint rc.name\n")
