@@ -392,6 +392,14 @@ def test_serve_refuses_a_bad_listen_address(tmp_path):
     assert "--listen" in run.stderr
 
 
+def test_serve_on_a_port_already_taken_is_exit_2_with_the_reason(tmp_path):
+    with mci_serve(tmp_path, "--listen", f"127.0.0.1:{(port := free_port())}"):
+        run = mci("serve", "--backend", "kinematic", "--ior-dir", str(tmp_path / "second"), "--listen", f"127.0.0.1:{port}")
+    assert run.returncode == 2, run.stderr
+    assert f"mci: cannot listen on 127.0.0.1:{port} (CORBA::INITIALIZE); is the port in use" in run.stderr
+    assert "internal error" not in run.stderr
+
+
 def test_the_repl_drives_a_remote_arm(tmp_path):
     with mci_serve(tmp_path) as (server, iors):
         repl = subprocess.run([sys.executable, "-m", "mciscript", "repl", "--remote", str(iors)],

@@ -88,10 +88,10 @@ class Server:
         self.arm = Arm(controller, log)
         try:
             self.orb = CORBA.ORB_init(["mci", "-ORBendPoint", listen.endpoint], CORBA.ORB_ID)
+            self.poa = self.orb.resolve_initial_references("RootPOA")  # (where the endpoint is opened)
         except CORBA.SystemException as e:
             raise ServeError(f"mci: cannot listen on {listen.host}:{listen.port} ({_exception_name(e)}); "
-                             "is the port in use?") from None
-        self.poa = self.orb.resolve_initial_references("RootPOA")
+                             "is the port in use, or the address not this machine's?") from None
         kinds = skeletons()
         self.objects = {}
         self.servants = []  # held here: the POA does not keep a Python servant alive
