@@ -28,6 +28,18 @@ def format_number(x: float, decimals: int = 3) -> str:
     return "0" if text == "-0" else text
 
 
+def decimals_apart(a: float | int, b: float | int) -> int:
+    """The fewest decimals (3 or more) that print a and b differently, so that a
+    comment never reads "0.1 s, below the minimum 0.1 s" for 0.0999."""
+    if a == b:
+        return 3
+    text = lambda v, d: format_number(v, d) if isinstance(v, float) else str(v)  # noqa: E731 (ints exactly)
+    for decimals in range(3, 15):
+        if text(a, decimals) != text(b, decimals):
+            return decimals
+    return 15
+
+
 def number_for_message(x: float | int) -> str:
     """format_number, unless that writes a number that is not whole as a whole one (1e-300 as 0,
     2.0000001 as 2): then the fewest significant digits, 3 or more, that show it is not."""

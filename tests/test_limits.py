@@ -257,3 +257,14 @@ def test_lists_nested_deeper_than_pythons_stack_compare(tmp_path):
 def test_a_wait_beyond_its_limit_is_an_error_that_names_the_limit(tmp_path):
     code, _, err = run(tmp_path, "wait 3601\n")
     assert code == 1 and "p.mci:1:6: error: wait 3601 is longer than the limit of 3600 s" in err
+
+
+def test_a_refused_target_shows_the_decimals_that_tell_it_from_its_bound(tmp_path):
+    program = ("servoON\ntry movePTPJointAbs [0, -45, 0, -176.0001, 0, 90, 45]\nprint rc\n"
+               "setSoftLimitCartesian limit(-855, 855), limit(-855, 855), limit(-360, 1190)\n"
+               "try movePTPCartesianAbs pose(855.0001, 0, 300, 180, 0, 0)\nprint rc\n")
+    code, out, err = run(tmp_path, program)
+    assert (code, out.splitlines()) == (0, [
+        'VALUE_ERR "the target: J4 at -176.0001 is outside its soft limit -176..-4"',
+        'VALUE_ERR "the target: the control point would be at x = 855.0001 mm, outside the Cartesian soft limit -855..855"',
+    ]), err

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mciscript.mcitypes import CarPosWithElbow, CartesianSpeed, FreeElbow, HgMatrix, LimitValue, is_finite_number
-from mciscript.numtext import format_number
+from mciscript.numtext import decimals_apart, format_number
 from mciscript.profile import RobotProfile
 
 ROTATION_TOLERANCE = 1e-6  # HgMatrix.rotation_defect() accepted for a proper rotation
@@ -77,17 +77,6 @@ def fmt(value: Any, decimals: int = 3) -> str:
     if isinstance(value, float):
         return format_number(value, decimals)
     return str(value)
-
-
-def decimals_apart(a: Any, b: Any) -> int:
-    """The fewest decimals (3 or more) that print a and b differently, so that a
-    comment never reads "0.1 s, below the minimum 0.1 s" for 0.0999."""
-    if a == b:
-        return 3
-    for decimals in range(3, 15):
-        if fmt(a, decimals) != fmt(b, decimals):
-            return decimals
-    return 15
 
 
 def fmt_limit(limit: LimitValue, decimals: int = 3) -> str:

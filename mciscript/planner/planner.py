@@ -17,7 +17,7 @@ import pinocchio as pin
 from eigenpy import SelfAdjointEigenSolver
 
 from mciscript.mcitypes import FREE, CarPosWithElbow, HgMatrix, LimitValue
-from mciscript.numtext import format_number
+from mciscript.numtext import decimals_apart, format_number
 from mciscript.planner.chord import ChordBounds, SampleFacts, manipulability_floor
 from mciscript.planner.collision import CollisionModel
 from mciscript.planner.kinematics import POSITION_TOLERANCE, ROTATION_TOLERANCE, ArmKinematics, to_se3
@@ -371,17 +371,18 @@ class Planner:
     def _check_joint_limits(joints, limits: tuple[LimitValue, ...], where: str) -> None:
         for n, (q, limit) in enumerate(zip(joints, limits), start=1):
             if not limit.lower - 1e-9 <= q <= limit.upper + 1e-9:
-                raise PlanError(
-                    f"{where}: J{n} at {format_number(q)} is outside its soft limit {format_number(limit.lower)}..{format_number(limit.upper)}"
-                )
+                d = decimals_apart(float(q), limit.lower if q < limit.lower else limit.upper)
+                raise PlanError(f"{where}: J{n} at {format_number(q, d)} is outside its soft limit "
+                                f"{format_number(limit.lower, d)}..{format_number(limit.upper, d)}")
 
     @staticmethod
     def _check_point_in_box(point, box: tuple[LimitValue, LimitValue, LimitValue], where: str) -> None:
         for axis, value, limit in zip("xyz", point, box):
             if not limit.lower - 1e-9 <= value <= limit.upper + 1e-9:
+                d = decimals_apart(float(value), limit.lower if value < limit.lower else limit.upper)
                 raise PlanError(
-                    f"{where}: the control point would be at {axis} = {format_number(value)} mm, outside the Cartesian "
-                    f"soft limit {format_number(limit.lower)}..{format_number(limit.upper)}"
+                    f"{where}: the control point would be at {axis} = {format_number(value, d)} mm, outside the Cartesian "
+                    f"soft limit {format_number(limit.lower, d)}..{format_number(limit.upper, d)}"
                 )
 
 
