@@ -20,6 +20,8 @@ from mciscript.mcitypes import is_finite_number
 
 _DEFAULT_BOX_MASS = 0.1  # kg
 _DEFAULT_COLOR = (0.9, 0.5, 0.1, 1.0)
+# A box's sizes and its centre's coordinates (mm): a workcell, not a world.
+MAX_EXTENT_MM = 100_000.0
 _BOX_KEYS = ("name", "size", "position", "yaw", "mass", "color", "fixed")
 
 
@@ -88,13 +90,18 @@ def _box(entry, where: str) -> Box:
     size = _numbers(entry["size"], 3, "size", where, "mm")
     if min(size) <= 0:
         raise SceneError(f"{where}: every size must be above 0 mm")
+    if max(size) > MAX_EXTENT_MM:  # (beyond, the physics and the collision geometry lose their precision)
+        raise SceneError(f"{where}: every size must be at most {MAX_EXTENT_MM:,.0f} mm")
+    position = _numbers(entry["position"], 3, "position", where, "mm")
+    if max(map(abs, position)) > MAX_EXTENT_MM:
+        raise SceneError(f"{where}: every coordinate of position must be within ±{MAX_EXTENT_MM:,.0f} mm")
     mass = _number(entry.get("mass", _DEFAULT_BOX_MASS), "mass", where, "kg")
     if mass <= 0:
         raise SceneError(f"{where}: mass must be above 0 kg")
     color = _numbers(entry.get("color", _DEFAULT_COLOR), 4, "color", where, "RGBA, each 0..1")
     if not all(0.0 <= c <= 1.0 for c in color):
         raise SceneError(f"{where}: each number of color (RGBA) must be 0..1")
-    return Box(name=name, size=size, position=_numbers(entry["position"], 3, "position", where, "mm"),
+    return Box(name=name, size=size, position=position,
                yaw=_number(entry.get("yaw", 0.0), "yaw", where, "degrees"), mass=mass, color=color, fixed=fixed)
 
 
