@@ -316,10 +316,9 @@ def test_equality_of_a_value_with_itself_is_fast_on_shared_structure():
     assert out("x = []\nrepeat 60 { x = [x, x] }\nprint x == x") == ["true"]
 
 
-def test_deep_recursion_error_is_located_at_the_innermost_node():
+def test_a_list_too_deep_to_show_is_an_error_at_the_call_that_shows_it():
     program = "x = []\nrepeat 40000 { x = [x] }\nprint 1\nprint str(x)\n"
-    line, col, message = runtime_error(program)
-    assert line == 4 and "nests too deeply" in message
+    assert runtime_error(program) == (4, 11, "str: the list is nested too deeply to show")
 
 
 def test_a_multi_line_assert_prints_its_condition_on_one_line():

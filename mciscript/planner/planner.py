@@ -195,6 +195,9 @@ class Planner:
         watch = BoxWatch(self, box, tuple(points[0]))
         for i in range(1, PTP_SAMPLES + 1):
             watch.check(tuple(float(v) for v in points[i]), f"{format_number(100 * s[i])} % along the move")
+        # From outside the box a move may come back in, not stay out: its target must be inside,
+        # as a Cartesian move's is.
+        self._check_point_in_box(tuple(float(v) for v in points[-1]), box, "the target")
 
     def _ptp_inside_box(self, path: JointPath, settings) -> bool:
         """True when every point of the move is proven inside the Cartesian box: a piece of the
