@@ -345,6 +345,15 @@ setHome [0, 0, 0, 0, 0, 90]
     assert run.stdout.splitlines()[1] == "pose(250, 0, 500, 0, 0, 0, elbow=0, flag=0)"
 
 
+def test_a_program_on_the_folder_of_mci_serve_speaks_jara_and_goes_home(tmp_path):
+    program = _program(tmp_path, "servoON\nsetHome [10, -45, 0, -135, 0, 90, 45]\ngoHome\nsync\n"
+                                 "getHome -> h\nprint h\ngetFeedbackPosJoint -> q\nprint round(q[0])\n")
+    with mci_serve(tmp_path) as (server, iors):
+        run = mci("run", "--remote", str(iors), program)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines() == ["[10, -45, 0, -135, 0, 90, 45]", "10"]
+
+
 def test_a_jara_command_on_a_nedo_server_is_not_implemented_and_not_sent(tmp_path, stubs):
     program = _program(tmp_path, "try goHome\nprint rc\ntry getHome -> h\nprint rc.id\nservoON\n")
     with minimal_servant(tmp_path, stubs, "nedo") as (iors, log, servant):

@@ -49,12 +49,15 @@ def _name_of(e: BaseException) -> str:
 def _references(orb, target: str):
     """(Common, Middle) object references of TARGET: a folder with Common.ior and Middle.ior,
     or a corbaname URL naming a context that holds Common and Middle, or naming a Middle
-    object whose Common is beside it (NAME/JARA_Middle -> NAME/JARA_Common)."""
+    object whose Common is beside it (NAME/JARA_Middle -> NAME/JARA_Common). JARA_Common and
+    JARA_Middle beside Common and Middle (as mci serve publishes them) are taken first: the
+    JARA revision has every NEDO command and five more."""
     from omniORB import CORBA
 
     if os.path.isdir(target):
         refs = []
-        for name in ("Common", "Middle"):
+        jara = all((Path(target) / f"JARA_{name}.ior").exists() for name in ("Common", "Middle"))
+        for name in (("JARA_Common", "JARA_Middle") if jara else ("Common", "Middle")):
             path = Path(target) / f"{name}.ior"
             try:
                 text = path.read_text(encoding="ascii", errors="replace").strip()
@@ -73,7 +76,10 @@ def _references(orb, target: str):
         found = orb.string_to_object(target)
         context = found._narrow(CosNaming.NamingContext) if found._is_a(CosNaming.NamingContext._NP_RepositoryId) else None
         if context is not None:
-            return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("Common", "Middle"))
+            try:
+                return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("JARA_Common", "JARA_Middle"))
+            except CosNaming.NamingContext.NotFound:  # a NEDO server's names only
+                return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("Common", "Middle"))
         address, _, name = target.partition("#")
         *context_path, last = name.split("/")
         sibling = f"{address}#{'/'.join([*context_path, last.replace('Middle', 'Common')])}"
