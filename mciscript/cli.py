@@ -35,6 +35,8 @@ EXIT_INTERNAL = 70  # a bug in mciscript itself (never a user's mistake)
 
 BACKENDS = ("kinematic", "sim", "serial")
 SCAN_BAUDRATES = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+# The rates a DYNAMIXEL (protocol 2.0) can be set to: its Baud Rate register's table.
+DYNAMIXEL_BAUDRATES = (9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 DEFAULT_BACKEND = "sim"
 DEFAULT_ROBOT = "panda"
 
@@ -87,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Ping servo ids 0..252 at a baud rate (or at each common one) and list "
                                       "the id, model and firmware of each servo that answers.")
     scan.add_argument("--port", required=True, metavar="DEV", help="a serial device or pyserial URL")
-    scan.add_argument("--baud", type=_count, metavar="B", help=f"the baud rate (default: each of {', '.join(map(str, SCAN_BAUDRATES))})")
+    scan.add_argument("--baud", type=_baudrate, metavar="B", help=f"the baud rate (default: each of {', '.join(map(str, SCAN_BAUDRATES))})")
 
     serve = sub.add_parser("serve", help="serve the arm as MCI CORBA objects (NEDO and JARA revisions)",
                            description="Serve the arm over CORBA as the MCI's Common and Middle objects, in the "
@@ -130,6 +132,14 @@ def _count(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number above 0")
+    return value
+
+
+def _baudrate(text: str) -> int:
+    value = _count(text)
+    if value not in DYNAMIXEL_BAUDRATES:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a rate a DYNAMIXEL can be set to "
+                                         f"({', '.join(map(str, DYNAMIXEL_BAUDRATES))})")
     return value
 
 

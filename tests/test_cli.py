@@ -73,6 +73,7 @@ def test_run_with_a_syntax_error_runs_nothing(tmp_path):
         (["frob"], "invalid choice: 'frob'"),
         (["commands", "servoOn"], "no command 'servoOn' (did you mean 'servoON'?)"),
         (["test", "no/such/dir"], "no such file or folder: no/such/dir"),
+        (["scan", "--port", "loop://", "--baud", "12345"], "'12345' is not a rate a DYNAMIXEL can be set to (9600, 57600,"),
     ],
 )
 def test_wrong_command_lines_exit_2(argv, message):
