@@ -564,6 +564,22 @@ def test_sync_while_paused_with_motion_queued(panda):
     assert clock.now() == 0.0
 
 
+def test_the_control_point_cannot_change_under_a_paused_motion(panda):
+    clock = SimulatedClock(panda)
+    queue_a_long_motion(panda)
+    clock.wait(0.3)
+    assert panda.pause().id == OK
+    clock.wait(1.0)  # braked to rest: not moving, the motion held
+    assert not panda.is_moving()
+    offset = HgMatrix.from_xyz_rpy(0, 0, 105, 0, 0, 0)
+    result = panda.setControlPointOffset(offset)
+    assert (result.id, result.comment) == (
+        STATUS_ERR, "the control point cannot change while a paused motion waits (resume or stop first)")
+    assert panda.stop().id == OK
+    clock.drain()
+    assert panda.setControlPointOffset(offset).id == OK
+
+
 def test_sync_timeout(panda):
     clock = SimulatedClock(panda)
     queue_a_long_motion(panda)

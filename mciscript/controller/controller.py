@@ -413,6 +413,8 @@ class Controller:
     def setControlPointOffset(self, offset: HgMatrix, /) -> ReturnId:
         if self.kernel.is_moving():
             return ReturnId(STATUS_ERR, "the control point cannot change while the arm is moving")
+        if not self.kernel.is_idle():  # paused: the motion held was planned for the control point as it is
+            return ReturnId(STATUS_ERR, "the control point cannot change while a paused motion waits (resume or stop first)")
         return self._set(checks.check_control_point_offset(offset), control_point_offset=offset)
 
     # --- Middle level: feedback -------------------------------------------------------
