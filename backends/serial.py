@@ -466,12 +466,16 @@ def _open_port(url: str, baudrate: int):
         raise BackendError(f"the serial port {url} would not open: {e}") from None
 
 
+# A PING and its answer on the wire: 10 and 14 bytes of 10 bits (start, 8 data, stop).
+PING_WIRE_BITS = (10 + 14) * 10
+
+
 def scan(url: str, baudrates, timeout: float = 0.005, write=print) -> list[tuple[int, int, str, int, int]]:
     """Ping ids 0..252 at each baud rate: (baudrate, id, model name, model number, firmware) of each servo found."""
     found = []
     for baudrate in baudrates:
         port = _open_port(url, baudrate)
-        bus = Bus(port, timeout, 0)
+        bus = Bus(port, timeout + PING_WIRE_BITS / baudrate, 0)  # (at 9600 baud a ping and its answer take 25 ms)
         try:
             for servo_id in range(0, 253):
                 try:

@@ -205,7 +205,9 @@ def _len(args: tuple, kwargs: dict) -> float:
 
 def _how_many(count: int) -> str:
     """A count for a message: in full up to 15 digits, else as a float's three digits."""
-    return f"{count:,}" if count < 10**15 else f"{float(min(count, 10**308)):.3g}"
+    if count < 10**15:
+        return f"{count:,}"
+    return f"{float(count):.3g}" if count < 10**308 else "more than 1e+308"
 
 
 def _range(args: tuple, kwargs: dict) -> tuple:

@@ -313,7 +313,7 @@ def _run_to_the_end(interpreter, program, resolution, controller, clock, options
         return EXIT_BACKEND
     except RecordWriteError as e:  # the record could not be written on as time passed: stop there
         _stop_arm(controller, clock)
-        outputs.failed = True
+        outputs.failed = e.reported = True
         where = interpreter.location_text()
         stderr.write(f"{where + ': ' if where else ''}error: {e}; the arm was stopped\n")
         return EXIT_RUNTIME
@@ -367,13 +367,22 @@ class _Outputs:
             steps.append((options.snapshot, lambda: write_snapshot(self.backend, options.snapshot)))
         if self.movie is not None:
             steps.append((options.movie, lambda: self.movie.write(options.movie)))
+        from mciscript.recording import RecordWriteError
+
         for path, step in steps:
             try:
                 step()
+            except RecordWriteError as e:  # (its message names the file)
+                self.failed = e.reported = True
+                stderr.write(f"error: {e}\n")
             except Exception as e:  # a full disk, a folder removed meanwhile: the other outputs still get written
                 self.failed = True
                 reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
                 stderr.write(f"error: cannot write {path}: {reason}\n")
+        failure = self.recorder.failure if self.recorder is not None else None
+        if failure is not None and not failure.reported:  # (while the arm was stopped after another error)
+            self.failed = failure.reported = True
+            stderr.write(f"error: {failure}\n")
 
     def _close_record(self) -> None:
         try:
@@ -401,10 +410,12 @@ def _stop_arm(controller, clock) -> None:
     """After an abort the arm is never left moving: stop it and let it come to rest. A second
     Ctrl-C (or a SIGTERM) meanwhile does not cut the deceleration short."""
     clock.time_limit = math.inf  # braking takes the time it takes, also past --time-limit
+    from mciscript.recording import drain_past_a_record_failure
+
     with _signals_deferred():
         try:
             controller.stop()
-            clock.drain()
+            drain_past_a_record_failure(clock)  # (a record failure meanwhile is said at the end)
         except Exception:  # the backend may be the thing that failed; the error is reported by the caller
             pass
 

@@ -394,9 +394,10 @@ _MIDDLE = (
         point that Cartesian moves, Cartesian feedback and the soft-limit box
         refer to. The rotation part must be a proper rotation (orthonormal with
         determinant +1, within 1e-6) and every entry finite, otherwise
-        VALUE_ERR. It cannot be changed while the arm is moving: that gives
-        STATUS_ERR. Before the first call the robot profile's default
-        applies.""",
+        VALUE_ERR. It cannot be changed while the arm is moving, nor while a
+        paused motion waits (it was planned for the control point as it is):
+        that gives STATUS_ERR. Before the first call the robot profile's
+        default applies.""",
     ),
     _c(
         "setMaxSpeedCartesian", "Middle", "setting",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import unicodedata
 
 from mciscript.source import Source
 
@@ -67,28 +68,34 @@ class MciError(Exception):
 
     def format(self) -> str:
         """The error as the user sees it: located header, source line, caret."""
-        message = _visible(self.message, keep="\n\t")  # (it may quote the program's strings)
+        message = visible(self.message, keep="\n\t")  # (it may quote the program's strings)
         if self.source is None:
             return f"error: {message}"
         line, col = self.source.line_col(self.start)
-        text = _visible(self.source.line_text(line))
+        text = visible(self.source.line_text(line))
         caret_pad = "".join("\t" if ch == "\t" else " " for ch in text[: col - 1])
-        return f"{_visible(self.source.name)}:{line}:{col}: error: {message}\n    {text}\n    {caret_pad}^"
+        return f"{visible(self.source.name)}:{line}:{col}: error: {message}\n    {text}\n    {caret_pad}^"
 
     def __str__(self) -> str:
         return self.format()
 
 
-def _visible(text: str, keep: str = "\t") -> str:
+def visible(text: str, keep: str = "\t") -> str:
     """A source line (or a message, a file name) safe to show on a terminal, one character for one
     so that the caret still points right: control characters but those in keep as their Unicode
     pictures (ESC as U+241B), other characters that do not print (bidirectional overrides, C1
     controls) as U+FFFD."""
     if text.isprintable():
         return text
-    return "".join(ch if ch.isprintable() or ch in keep else
-                   chr(0x2400 + ord(ch)) if ord(ch) < 0x20 else
-                   "\u2421" if ch == "\x7f" else "\ufffd" for ch in text)
+    return "".join(_shown(ch, keep) for ch in text)
+
+
+def _shown(ch: str, keep: str) -> str:
+    if ch.isprintable() or ch in keep or unicodedata.category(ch) == "Zs":  # (a no-break or ideographic space)
+        return ch
+    if ord(ch) < 0x20:
+        return chr(0x2400 + ord(ch))
+    return "\u2421" if ch == "\x7f" else "\ufffd"
 
 
 class BackendError(Exception):

@@ -20,7 +20,7 @@ from mciscript.builtins import BUILTINS, CONSTANTS, ArgError
 from mciscript.checker import Resolution
 from mciscript.commands import COMMANDS
 from mciscript.controller.clock import TimeLimitReached
-from mciscript.errors import BACKEND, RUNTIME, BackendError, MciError, deep_recursion
+from mciscript.errors import BACKEND, RUNTIME, BackendError, MciError, deep_recursion, visible
 from mciscript.marshal import MarshalError, from_mci, to_mci
 from mciscript.mcitypes import OK, RID_OK, VALUE_ERR, HgMatrix, ReturnId
 from mciscript.source import Source
@@ -122,7 +122,7 @@ class Interpreter:
             return ""
         source, start = self.where
         line, _ = source.line_col(start)
-        return f"{source.name}:{line}"
+        return f"{visible(source.name)}:{line}"  # (a file name with control characters shown harmlessly)
 
     # ---- errors ---------------------------------------------------------------------------------
 
@@ -251,7 +251,7 @@ class Interpreter:
                 try:
                     detail = V.format_value(message(env))
                 except V.OpError as e:  # (a list too large or too deep to show)
-                    detail = f"{text} (its message cannot be shown: {e})"
+                    detail = f"{text}; its message cannot be shown: {e}"
             raise self.error(ctx, node, f"assertion failed: {detail}")
 
         return assert_

@@ -33,11 +33,14 @@ def decimals_apart(a: float | int, b: float | int) -> int:
     comment never reads "0.1 s, below the minimum 0.1 s" for 0.0999."""
     if a == b:
         return 3
-    text = lambda v, d: format_number(v, d) if isinstance(v, float) else str(v)  # noqa: E731 (ints exactly)
     for decimals in range(3, 15):
-        if text(a, decimals) != text(b, decimals):
+        if _with_decimals(a, decimals) != _with_decimals(b, decimals):
             return decimals
     return 15
+
+
+def _with_decimals(value: float | int, decimals: int) -> str:
+    return format_number(value, decimals) if isinstance(value, float) else str(value)  # (ints exactly)
 
 
 def number_for_message(x: float | int) -> str:

@@ -36,7 +36,18 @@ class Row:
 
 
 class RecordWriteError(Exception):
-    """The record's file could not be written on (a full disk): the run stops there."""
+    """The record's file could not be written on (a full disk): the run stops there. Raised once;
+    the recorder then keeps its rows in memory only (for the plot)."""
+
+    reported = False  # said to the user already (else the end of the run says it)
+
+
+def drain_past_a_record_failure(clock) -> None:
+    """clock.drain, once more after the record's first failure: the arm still comes to rest."""
+    try:
+        clock.drain()
+    except RecordWriteError:
+        clock.drain()
 
 
 @dataclass
@@ -48,6 +59,7 @@ class Recorder:
     motion_lines: list[tuple[float, int, str]] = field(default_factory=list)  # (start time, line, command)
     _pending: list[tuple[int, str]] = field(default_factory=list)
     _cycle: int = 0
+    failure: RecordWriteError | None = None  # the file's, once it could not be written on
     _writer: object = None
 
     def __post_init__(self):
@@ -100,8 +112,9 @@ class Recorder:
                 self._writer = None
                 with contextlib.suppress(OSError):
                     self.csv_file.close()
-                raise RecordWriteError(f"cannot write the record {self.csv_file.name}: {e.strerror or e} "
-                                       "(the file ends here)") from None
+                self.failure = RecordWriteError(f"cannot write the record {self.csv_file.name}: {e.strerror or e} "
+                                                "(the file ends here)")
+                raise self.failure from None
 
     def forget_pending(self) -> None:
         """Calls accepted but discarded (stop, alarm) never start."""

@@ -35,7 +35,7 @@ from mciscript.interpreter import Interpreter
 from mciscript.lexer import KEYWORDS, tokenize
 from mciscript.loader import load_program
 from mciscript.marshal import from_mci
-from mciscript.recording import RecordWriteError
+from mciscript.recording import RecordWriteError, drain_past_a_record_failure
 from mciscript.mcitypes import OK, STATE_MOVING, STATE_PAUSED, STATE_SERVO_ON
 from mciscript.parser import parse_echo, parse_recovering
 from mciscript.source import Source
@@ -160,6 +160,7 @@ class Session:
             self.failed(f"error: the backend failed: {e}", e)
         except RecordWriteError as e:  # --record's file, as time passed (a full disk): the session goes on
             where = interpreter.location_text()
+            e.reported = True
             self.failed(f"{where + ': ' if where else ''}error: {e}", e)
         except RecursionError as e:
             where = interpreter.location_text()
@@ -230,7 +231,7 @@ class Session:
     def finish(self) -> None:
         """The end of the session: let the queued motion finish, and leave none behind
         (motion that waits in a pause is stopped)."""
-        self.clock.drain()
+        drain_past_a_record_failure(self.clock)  # (a record failure is said at the end)
         if not self.controller.is_idle():
             self.stop_arm()
 
@@ -243,7 +244,7 @@ class Session:
     def stop_arm(self) -> None:
         try:
             self.controller.stop()
-            self.clock.drain()
+            drain_past_a_record_failure(self.clock)  # (a record failure is said at the end)
         except KeyboardInterrupt:  # a second Ctrl-C: the stop was already sent
             pass
         except Exception as e:  # the backend may be what failed; say so and go on
@@ -286,7 +287,7 @@ class Session:
             try:
                 shown = repr_value(self.interpreter.globals[name])
             except OpError as e:
-                shown = f"a value that cannot be shown ({e})"
+                shown = f"a value that cannot be shown: {e}"
             return f"{name}: a variable, now {shown}"
         if name in self.known_globals:
             return f"{name}: a variable, not set yet"
@@ -930,7 +931,10 @@ def _drain_before_exit(session: Session, stdin) -> None:
         try:
             with _keys_without_echo(stdin) as keys:
                 while not controller.is_idle() and not controller.is_paused():
-                    clock.wait(DRAIN_STEP)
+                    try:
+                        clock.wait(DRAIN_STEP)
+                    except RecordWriteError:  # (said at the end) the motion goes on
+                        pass
                     if "\x04" in keys():
                         break
         except KeyboardInterrupt:

@@ -82,6 +82,24 @@ def test_wrong_command_lines_exit_2(argv, message):
     assert message in err
 
 
+def test_spaces_of_other_scripts_stay_as_they_are_in_an_error(tmp_path):
+    path = tmp_path / "テスト\u3000a.mci"  # an ideographic space, in the name and the message
+    path.write_text('assert false, "ロボット\u3000停止\u00a0!"\n')
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["run", "--backend", "kinematic", str(path)], out, err) == 1
+    assert err.getvalue().startswith(f"{path}:1:1: error: assertion failed: ロボット\u3000停止\u00a0!\n")
+
+
+def test_a_file_name_with_an_escape_sequence_is_shown_harmlessly_where_the_run_stopped(tmp_path):
+    (tmp_path / "\x1b[31mred.mci").write_text("servoON\nmovePTPJointRel [0, 0, 0, -30, 0, 0, 0]\n")
+    path = tmp_path / "main.mci"
+    path.write_text('include "\x1b[31mred.mci"\n')
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["run", "--backend", "kinematic", "--time-limit", "0.1", str(path)], out, err) == 1
+    assert err.getvalue().startswith(f"{tmp_path}/\u241b[31mred.mci:2: error: the time limit of 0.1 s is used up")
+    assert "\x1b" not in err.getvalue()
+
+
 def test_a_test_run_with_no_program_to_test_is_a_usage_error_not_a_pass(tmp_path):
     (tmp_path / "_library.mci").write_text("x = 1\n")
     code, out, err = mci("test", str(tmp_path))

@@ -281,3 +281,13 @@ def test_a_real_arms_loop_runs_at_a_real_time_priority_and_a_simulators_does_not
     if privileged:
         assert serial_policy == os.SCHED_FIFO
         assert sim_nice == -10
+
+
+def test_a_sync_timeout_on_the_wall_clock_says_what_it_waited_for(tmp_path):
+    # found in review: the loop's kernel client could not say whether the arm was braking
+    path = tmp_path / "p.mci"
+    path.write_text("servoON\nsetSpeedJoint 1\nmovePTPJointRel [90, 0, 0, 0, 0, 0, 0]\n"  # about 100 s at 1 %
+                    "try sync 0.05\nprint rc\nstop\n")
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["run", "--backend", "kinematic", "--realtime", str(path)], out, err)
+    assert (code, out.getvalue()) == (0, 'STATUS_ERR "sync timed out after 0.05 s with motion still queued"\n'), err.getvalue()

@@ -296,7 +296,7 @@ def test_include_runs_another_file_here(tmp_path):
         ("x = 1e308 * 10\nprint pose(0, 0, 0, x, 0, 0)", "pose: roll must be a finite angle, not inf"),
         ("print pose(0, 0, 0, 0, 0, 0) with yaw = 1e999", "field 'yaw' must be a finite angle, not inf"),
         ("print range(1e19)", "range of 1e+19 numbers is more than the limit of 10,000,000"),
-        ("print range(-1e308, 1e308)", "range of 1e+308 numbers is more than the limit of 10,000,000"),
+        ("print range(-1e308, 1e308)", "range of more than 1e+308 numbers is more than the limit of 10,000,000"),
         ("print range(12345678)", "range of 12,345,678 numbers is more than the limit of 10,000,000"),
         ("print range(-1e300, 0, 1e299)", "range of 10 numbers"),
     ],
@@ -348,7 +348,7 @@ def test_a_list_that_is_not_all_numbers_is_named_as_such_by_an_element_wise_oper
 ])
 def test_an_assert_whose_message_cannot_be_shown_still_fails_with_its_condition(value, why):
     program = f"deep = [1]\nrepeat 100000 {{\n    deep = [deep]\n}}\nassert 1 > 2, {value}\n"
-    assert runtime_error(program) == (5, 1, f"assertion failed: 1 > 2 (its message cannot be shown: {why})")
+    assert runtime_error(program) == (5, 1, f"assertion failed: 1 > 2; its message cannot be shown: {why}")
 
 
 def test_printing_a_list_nested_too_deeply_is_an_error_that_says_so():

@@ -90,13 +90,13 @@ class FillingUp(io.StringIO):
 
     name = "r.csv"
 
-    def __init__(self):
+    def __init__(self, rows: int = 5):
         super().__init__()
-        self.flushes = 0
+        self.flushes, self.rows = 0, rows
 
     def flush(self):
         self.flushes += 1
-        if self.flushes > 5:
+        if self.flushes > self.rows:
             raise OSError(errno.ENOSPC, "No space left on device")
 
 
@@ -123,6 +123,44 @@ def test_the_repl_says_the_record_fills_the_disk_and_goes_on(tmp_path, monkeypat
     assert err.getvalue().startswith("<stdin>:3: error: cannot write the record r.csv: No space left on device "
                                      "(the file ends here)\n"), err.getvalue()
     assert "internal error" not in err.getvalue()
+
+
+def test_a_record_that_fills_the_disk_while_the_arm_stops_after_an_error_is_said_too(tmp_path, monkeypatch):
+    from mciscript import cli
+    from mciscript.controller.controller import Controller
+
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp(rows=32))
+    at_close = []
+    close = Controller.close
+    monkeypatch.setattr(Controller, "close", lambda self: (at_close.append(self.is_idle()), close(self)))
+    program = "servoON\nmovePTPJointRel [0, 0, 0, 60, 0, 0, 0]\nwait 0.3\nassert false\n"  # row 32 while it brakes
+    code, _, err = run(tmp_path, "--record", "r.csv", program=program)
+    assert code == 1 and at_close == [True]  # the arm came to rest
+    assert err.endswith("error: assertion failed: false\n    assert false\n    ^\n"
+                        "error: cannot write the record r.csv: No space left on device (the file ends here)\n"), err
+
+
+def test_a_record_that_fails_on_its_last_row_is_said_once(tmp_path, monkeypatch):
+    from mciscript import cli
+
+    files = []
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: files.append(FillingUp(rows=10**6)) or files[-1])
+    assert run(tmp_path, "--record", "r.csv")[0] == 0
+    rows = files[0].flushes  # a run that writes them all: now the last one fails
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp(rows=rows - 1))
+    code, out, err = run(tmp_path, "--record", "r.csv")
+    assert (code, out, err) == (1, "done\n", "error: cannot write the record r.csv: No space left on device (the file ends here)\n")
+
+
+def test_the_repl_says_a_record_that_fills_the_disk_as_the_session_ends(tmp_path, monkeypatch):
+    from mciscript import cli
+
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp(rows=3))
+    monkeypatch.setattr("sys.stdin", io.StringIO("servoON\nmovePTPJointRel [0, 0, 0, -10, 0, 0, 0]\nprint \"queued\"\n"))
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["repl", "--backend", "kinematic", "--record", "r.csv"], out, err)
+    assert (code, out.getvalue()) == (1, "queued\n")
+    assert err.getvalue() == "error: cannot write the record r.csv: No space left on device (the file ends here)\n"
 
 
 def test_the_repl_writes_the_record_and_plot_of_its_session(tmp_path, monkeypatch):

@@ -443,7 +443,7 @@ def test_help_on_a_variable_too_large_to_show_says_so():
     s = _session()
     code, out, err = _run(s, "big = range(2000000)\nhelp big\n")
     assert (code, err) == (0, "")
-    assert "big: a variable, now a value that cannot be shown (the list is too large to print" in out
+    assert "big: a variable, now a value that cannot be shown: the list is too large to print" in out
 
 
 def test_status_shows_the_arm_without_changing_rc():

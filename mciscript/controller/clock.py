@@ -39,9 +39,11 @@ def _check_timeout(timeout: float | None) -> ReturnId | None:
     return ReturnId(VALUE_ERR, f"sync timeout {fmt(timeout)} s must be a finite number, 0 or more")
 
 
-def _timed_out(timeout: float, braking: bool = False) -> ReturnId:
-    """braking: after a stop, the queue discarded, while the arm brakes to rest."""
-    what = "while the arm was still braking" if braking else "with motion still queued"
+def _timed_out(timeout: float, braking: bool | None) -> ReturnId:
+    """braking: after a stop, the queue discarded, while the arm brakes to rest; None: not known
+    (a remote arm, whose MCI does not tell)."""
+    what = {True: "while the arm was still braking", False: "with motion still queued",
+            None: "while the arm was still moving"}[braking]
     return ReturnId(STATUS_ERR, f"sync timed out after {fmt(timeout)} s {what}")
 
 

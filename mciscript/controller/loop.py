@@ -222,15 +222,21 @@ class KernelClient:
         if self._delivering or observers is None:
             return
         self._delivering = True
+        failure = None
         try:
             while self._pending:
                 sample = self._pending.popleft()
                 view = CycleView(observers, sample)
-                if sample.started:
-                    observers._motion_started(view)
-                observers._cycle_done(view)
+                try:
+                    if sample.started:
+                        observers._motion_started(view)
+                    observers._cycle_done(view)
+                except Exception as e:  # (a record that cannot be written: the cycles after still count)
+                    failure = failure or e
         finally:
             self._delivering = False
+        if failure is not None:
+            raise failure
 
     # ---- what a MotionKernel has --------------------------------------------------------
 
@@ -259,6 +265,9 @@ class KernelClient:
 
     def queue_length(self) -> int:
         return self._call("queue_length")
+
+    def is_stopping(self) -> bool:
+        return self._call("is_stopping")
 
     def queued_end(self) -> tuple[float, ...]:
         return self._call("queued_end")
@@ -461,7 +470,7 @@ class _Loop:
     """The kernel's process: cycles on time, requests between them."""
 
     OPERATIONS = frozenset({
-        "now", "get", "is_idle", "is_paused", "is_moving", "queue_length", "queued_end", "state_bits",
+        "now", "get", "is_idle", "is_paused", "is_moving", "is_stopping", "queue_length", "queued_end", "state_bits",
         "enqueue", "raise_alarm", "clear_alarms", "pause", "resume", "stop", "servo",
         "wait_until", "sync", "observe", "backend_attribute", "backend_call", "close",
     })

@@ -69,7 +69,8 @@ def _references(orb, target: str):
                 raise RemoteError(f"{path} does not hold an IOR") from None
         return tuple(refs)
     if not target.startswith("corbaname:"):
-        raise RemoteError(f"--remote takes a folder holding Common.ior and Middle.ior, or a corbaname URL, not {target!r}")
+        raise RemoteError(f"--remote takes a folder holding Common.ior and Middle.ior (or JARA_Common.ior and "
+                          f"JARA_Middle.ior), or a corbaname URL, not {target!r}")
     import CosNaming
 
     try:
@@ -282,7 +283,7 @@ class RemoteClock:
                     return ReturnId(STATUS_ERR, "an alarm is active: call clearAlarms first")
                 return ReturnId(OK)
             if self.now() >= deadline:
-                return _timed_out(timeout)
+                return _timed_out(timeout, None)
             self._check_time_limit()
             time.sleep(SYNC_POLL)
 

@@ -101,7 +101,7 @@ def to_se3(m: HgMatrix) -> pin.SE3:
 @functools.lru_cache(maxsize=16)
 def _offset_length(offset: HgMatrix) -> float:
     """How far an offset (a tool's) moves a point from the frame's origin (m)."""
-    return math.hypot(*to_se3(offset).translation)
+    return math.hypot(*offset.translation) / 1000.0
 
 
 def _make_se3(m: HgMatrix) -> pin.SE3:

@@ -177,7 +177,8 @@ class Planner:
 
     def _check_ptp_box(self, path: JointPath, settings) -> None:
         """The Cartesian soft limits at PTP_SAMPLES points of the move, checked in one batch;
-        the points are walked one by one only when one is outside (for the message). First a bound:
+        the points are walked one by one only when one is outside (for the message; a move that
+        starts outside may come in, not leave again, and must end inside). First a bound:
         no point of the move is farther than half the control point's travel bound from the start
         (first half) or the end (second half), so when both ends are that far inside the box, so
         is every point, and the samples would all pass."""
@@ -195,9 +196,9 @@ class Planner:
         watch = BoxWatch(self, box, tuple(points[0]))
         for i in range(1, PTP_SAMPLES + 1):
             watch.check(tuple(float(v) for v in points[i]), f"{format_number(100 * s[i])} % along the move")
-        # From outside the box a move may come back in, not stay out: its target must be inside,
-        # as a Cartesian move's is.
-        self._check_point_in_box(tuple(float(v) for v in points[-1]), box, "the target")
+        end = tuple(float(v) for v in points[-1])
+        if not watch._inside(end):  # from outside, a move may come back in, not stay out (as a Cartesian target)
+            self._check_point_in_box(end, box, "the target")
 
     def _ptp_inside_box(self, path: JointPath, settings) -> bool:
         """True when every point of the move is proven inside the Cartesian box: a piece of the
