@@ -270,9 +270,9 @@ def _check_outputs(options, program: str | None, included: list[str] = ()) -> No
     """Every output option can be written, and none would overwrite an input or another output."""
     from mciscript.output_paths import OutputPathError, check_output_paths
 
-    from mciscript.profile import is_profile_path
+    from mciscript.profile import profile_file
 
-    profile = options.robot if is_profile_path(options.robot) else None
+    profile = profile_file(options.robot)
     scene = getattr(options, "scene", None) or _scene_beside(program, options.backend)
     try:
         check_output_paths(options, [program, profile, scene, *included])

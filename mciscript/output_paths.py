@@ -4,7 +4,8 @@ A record, plot, snapshot or movie that cannot be written is found out after a
 program has moved the arm for minutes, unless it is checked first: each
 output must have a file name the writer understands, a folder that exists,
 and must not be a folder, the program or a file it includes, the robot
-profile, the scene, or another output of the same run (which would overwrite it).
+profile, the scene, or another output of the same run (which would overwrite it),
+nor lie among mciscript's own files.
 """
 
 from __future__ import annotations
@@ -36,7 +37,18 @@ def check_output_paths(options, inputs: list[str]) -> None:
         key = os.path.realpath(path)
         if key in seen:
             raise OutputPathError(f"mci: --{flag} {path} would overwrite {seen[key]}")
+        for folder in _own_folders():
+            if key.startswith(folder + os.sep):
+                raise OutputPathError(f"mci: --{flag} {path} is among mciscript's own files ({folder}): write it elsewhere")
         seen[key] = f"the file of --{flag}"
+
+
+def _own_folders() -> list[str]:
+    """The installed package's folders (its code, the shipped profiles and models): never an output's."""
+    import mciscript
+    import mciscript.backends
+
+    return [os.path.realpath(os.path.dirname(module.__file__)) for module in (mciscript, mciscript.backends)]
 
 
 def _named_inputs(inputs: list[str]):

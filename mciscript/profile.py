@@ -219,6 +219,15 @@ def is_profile_path(name_or_path: str) -> bool:
     return name_or_path.lower().endswith(".toml") or "/" in name_or_path
 
 
+def profile_file(name_or_path: str) -> str | None:
+    """The file --robot reads: the path given, or a shipped profile's file (None for an unknown
+    name, or a shipped file not on disk)."""
+    if is_profile_path(name_or_path):
+        return name_or_path
+    found = _shipped_files().get(name_or_path)
+    return str(found) if isinstance(found, Path) else None
+
+
 def shipped_profile_names() -> list[str]:
     """The names of the profiles in backends/robots/, sorted."""
     return sorted(_shipped_files())

@@ -56,6 +56,22 @@ def test_the_record_would_not_overwrite_the_robot_profile(tmp_path, name):
     assert code == 2 and "would overwrite the robot profile" in err
 
 
+def test_an_output_may_not_overwrite_the_shipped_profile_named_or_any_of_mciscripts_own_files(tmp_path):
+    from mciscript.profile import profile_file
+
+    shipped = profile_file("panda")
+    before = open(shipped, "rb").read()
+    code, _, err = run(tmp_path, "--record", shipped)  # the default robot, by name
+    assert code == 2 and f"mci: --record {shipped} would overwrite the robot profile" in err
+    code, _, err = run(tmp_path, "--robot", "crane_x7", "--record", shipped)
+    assert code == 2 and "is among mciscript's own files" in err
+    import mciscript
+
+    code, _, err = run(tmp_path, "--plot", os.path.join(os.path.dirname(mciscript.__file__), "new.png"))
+    assert code == 2 and "is among mciscript's own files" in err
+    assert open(shipped, "rb").read() == before
+
+
 def test_a_plot_that_fails_at_the_end_keeps_the_record_and_exits_1(tmp_path, monkeypatch):
     from mciscript import recording
 
