@@ -155,7 +155,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="run on a remote MCI server: a folder holding Common.ior and Middle.ior, or a corbaname URL "
                         "(docs/corba.md)")
     p.add_argument("--trace", action="store_true", help="print one line per executed call, with the time")
-    p.add_argument("--record", metavar="OUT.csv", help="record the run to a CSV file (a row every 10 ms)")
+    p.add_argument("--record", metavar="OUT.csv", help="record the run to a CSV file (a row every 10 control cycles)")
     p.add_argument("--plot", metavar="OUT.png", help="plot joints and the control point's path")
     p.add_argument("--scene", metavar="SCENE.toml", help="boxes to put on the simulator's floor")
     p.add_argument("--snapshot", metavar="OUT.png", help="a picture of the simulation at the end of the run")

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from mciscript.mcitypes import CartesianSpeed, HgMatrix, LimitValue, is_finite_number
-from mciscript.numtext import number_for_message
+from mciscript.numtext import decimals_apart, format_number, number_for_message
 
 ROBOTS_FOLDER = "robots"
 _REQUIRED: Any = object()  # the default of a key that must be present
@@ -607,7 +607,9 @@ def _read_planner(t: _Table) -> PlannerSettings:
 def _read_linear_step(t: _Table) -> float:
     step = t.positive("linear_step", 2.0)
     if step < MIN_LINEAR_STEP:
-        t.fail("linear_step", f"is in mm and must be at least {number_for_message(MIN_LINEAR_STEP)}, got {number_for_message(step)}")
+        d = decimals_apart(step, MIN_LINEAR_STEP)  # (0.0009, not 0.001; a tiny one in significant digits)
+        shown = format_number(step, d) if step >= 10.0 ** -d else number_for_message(step)
+        t.fail("linear_step", f"is in mm and must be at least {format_number(MIN_LINEAR_STEP, d)}, got {shown}")
     return step
 
 

@@ -383,7 +383,10 @@ def test_the_urdf_package_is_found_without_importing_the_module_named(tmp_path):
             "[planner]\ngripper_speed = 1e-300\n\n[defaults]",
             "key 'planner.gripper_speed' is 1e-300 % per second: opening the gripper fully would take more than 600 s",
         ),
-        ("[defaults]", "[planner]\nlinear_step = 1e-320\n\n[defaults]", "key 'planner.linear_step' is in mm and must be at least 0.001"),
+        ("[defaults]", "[planner]\nlinear_step = 1e-320\n\n[defaults]",
+         "key 'planner.linear_step' is in mm and must be at least 0.001, got 1e-320"),
+        ("[defaults]", "[planner]\nlinear_step = 0.0009\n\n[defaults]",
+         "key 'planner.linear_step' is in mm and must be at least 0.001, got 0.0009"),
     ],
 )
 def test_values_that_would_never_end_a_run_are_refused(tmp_path, old, new, expected):
