@@ -270,12 +270,16 @@ def _check_outputs(options, program: str | None, included: list[str] = ()) -> No
     """Every output option can be written, and none would overwrite an input or another output."""
     from mciscript.output_paths import OutputPathError, check_output_paths
 
-    from mciscript.profile import profile_file
+    from mciscript.profile import load_profile, profile_file, urdf_file
 
     profile = profile_file(options.robot)
+    try:
+        model = urdf_file(load_profile(options.robot))
+    except Exception:  # (a profile that cannot be loaded is said when the arm is made)
+        model = None
     scene = getattr(options, "scene", None) or _scene_beside(program, options.backend)
     try:
-        check_output_paths(options, [program, profile, scene, *included])
+        check_output_paths(options, [program, profile, scene, model, *included])
     except OutputPathError as e:
         raise UsageError(str(e)) from None
 
@@ -380,9 +384,11 @@ class _Outputs:
                 reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
                 stderr.write(f"error: cannot write {path}: {reason}\n")
         failure = self.recorder.failure if self.recorder is not None else None
-        if failure is not None and not failure.reported:  # (while the arm was stopped after another error)
-            self.failed = failure.reported = True
-            stderr.write(f"error: {failure}\n")
+        if failure is not None:
+            self.failed = True
+            if not failure.reported:  # (while the arm was stopped after another error)
+                failure.reported = True
+                stderr.write(f"error: {failure}\n")
 
     def _close_record(self) -> None:
         try:

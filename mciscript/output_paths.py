@@ -27,19 +27,20 @@ class OutputPathError(Exception):
 
 def check_output_paths(options, inputs: list[str]) -> None:
     """Raise OutputPathError for the first output option of `options` that cannot be written.
-    `inputs` are the files the run reads (program, profile, scene): no output may replace one."""
+    `inputs` are the files the run reads (program, profile, scene, model, includes): no output may
+    replace one, nor lie among mciscript's own files."""
     seen: dict[str, str] = {os.path.realpath(p): f"the {what}" for what, p in _named_inputs(inputs)}
     for flag, extensions in EXTENSIONS.items():
         path = getattr(options, flag, None)
         if path is None:
             continue
-        _check_one(flag, path, extensions)
         key = os.path.realpath(path)
+        for folder in _own_folders():  # (before _check_one's probe would write there)
+            if path and key.startswith(folder + os.sep) and key not in seen:
+                raise OutputPathError(f"mci: --{flag} {path} is inside mciscript's own folder {folder}: write it elsewhere")
+        _check_one(flag, path, extensions)
         if key in seen:
             raise OutputPathError(f"mci: --{flag} {path} would overwrite {seen[key]}")
-        for folder in _own_folders():
-            if key.startswith(folder + os.sep):
-                raise OutputPathError(f"mci: --{flag} {path} is among mciscript's own files ({folder}): write it elsewhere")
         seen[key] = f"the file of --{flag}"
 
 
@@ -52,8 +53,9 @@ def _own_folders() -> list[str]:
 
 
 def _named_inputs(inputs: list[str]):
-    """(what, path) of the inputs: the program, the robot profile and the scene, then included files."""
-    names = ("program", "robot profile", "scene")
+    """(what, path) of the inputs: the program, the robot profile, the scene and the robot's model,
+    then included files."""
+    names = ("program", "robot profile", "scene", "robot's model (its URDF)")
     named = [(names[i] if i < len(names) else "included file " + os.path.basename(path), path)
              for i, path in enumerate(inputs)]
     return [(name, path) for name, path in named if path]

@@ -18,6 +18,7 @@ import difflib
 import importlib.resources
 import importlib.util
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from importlib.resources.abc import Traversable
@@ -219,12 +220,21 @@ def is_profile_path(name_or_path: str) -> bool:
     return name_or_path.lower().endswith(".toml") or "/" in name_or_path
 
 
+def urdf_file(profile: RobotProfile) -> str | None:
+    """Where the profile's URDF lies inside its installed package (None: the package is not installed)."""
+    try:
+        root = importlib.resources.files(profile.urdf.package)
+    except ModuleNotFoundError:
+        return None
+    return os.fspath(root / profile.urdf.path)
+
+
 def profile_file(name_or_path: str) -> str | None:
     """The file --robot reads: the path given, or a shipped profile's file (None for an unknown
     name, or a shipped file not on disk)."""
     if is_profile_path(name_or_path):
         return name_or_path
-    found = _shipped_files().get(name_or_path)
+    found = _shipped_files().get(name_or_path.lower())
     return str(found) if isinstance(found, Path) else None
 
 

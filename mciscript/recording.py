@@ -42,12 +42,15 @@ class RecordWriteError(Exception):
     reported = False  # said to the user already (else the end of the run says it)
 
 
-def drain_past_a_record_failure(clock) -> None:
-    """clock.drain, once more after the record's first failure: the arm still comes to rest."""
+def drain_past_a_record_failure(clock) -> RecordWriteError | None:
+    """clock.drain, once more after the record's first failure: the arm still comes to rest.
+    The failure it let pass, if one."""
     try:
         clock.drain()
-    except RecordWriteError:
+    except RecordWriteError as e:
         clock.drain()
+        return e
+    return None
 
 
 @dataclass

@@ -30,7 +30,7 @@ from mciscript import ast, repl_help
 from mciscript.builtins import BUILTINS, CONSTANTS
 from mciscript.checker import check, suggest
 from mciscript.commands import COMMANDS, GROUPS
-from mciscript.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNTIME, STATIC, SYNTAX, BackendError, MciError
+from mciscript.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNTIME, STATIC, SYNTAX, BackendError, MciError, visible
 from mciscript.interpreter import Interpreter
 from mciscript.lexer import KEYWORDS, tokenize
 from mciscript.loader import load_program
@@ -231,9 +231,15 @@ class Session:
     def finish(self) -> None:
         """The end of the session: let the queued motion finish, and leave none behind
         (motion that waits in a pause is stopped)."""
-        drain_past_a_record_failure(self.clock)  # (a record failure is said at the end)
+        self.say_record_failure(drain_past_a_record_failure(self.clock))
         if not self.controller.is_idle():
             self.stop_arm()
+
+    def say_record_failure(self, e: RecordWriteError | None) -> None:
+        """A record failure while the arm came to rest: said at once (the session may go on)."""
+        if e is not None:
+            e.reported = True
+            self.err.write(f"error: {e}\n")
 
     def interrupted(self) -> None:
         """Ctrl-C while an input ran: stop the arm and say where the input was."""
@@ -244,7 +250,7 @@ class Session:
     def stop_arm(self) -> None:
         try:
             self.controller.stop()
-            drain_past_a_record_failure(self.clock)  # (a record failure is said at the end)
+            self.say_record_failure(drain_past_a_record_failure(self.clock))
         except KeyboardInterrupt:  # a second Ctrl-C: the stop was already sent
             pass
         except Exception as e:  # the backend may be what failed; say so and go on
@@ -282,7 +288,7 @@ class Session:
         if proc is not None:
             line = proc.source.line_col(proc.node.start)[0]
             definition = proc.source.text[proc.node.start:proc.node.end]
-            return f"{name}({', '.join(proc.params)}): a procedure defined at {proc.source.name}:{line}\n\n{definition}"
+            return f"{name}({', '.join(proc.params)}): a procedure defined at {visible(proc.source.name)}:{line}\n\n{definition}"
         if name in self.interpreter.globals:
             try:
                 shown = repr_value(self.interpreter.globals[name])
@@ -933,8 +939,8 @@ def _drain_before_exit(session: Session, stdin) -> None:
                 while not controller.is_idle() and not controller.is_paused():
                     try:
                         clock.wait(DRAIN_STEP)
-                    except RecordWriteError:  # (said at the end) the motion goes on
-                        pass
+                    except RecordWriteError as e:  # the motion goes on
+                        session.say_record_failure(e)
                     if "\x04" in keys():
                         break
         except KeyboardInterrupt:

@@ -56,20 +56,23 @@ def test_the_record_would_not_overwrite_the_robot_profile(tmp_path, name):
     assert code == 2 and "would overwrite the robot profile" in err
 
 
-def test_an_output_may_not_overwrite_the_shipped_profile_named_or_any_of_mciscripts_own_files(tmp_path):
-    from mciscript.profile import profile_file
+def test_an_output_may_not_overwrite_the_shipped_profile_its_model_or_any_of_mciscripts_own_files(tmp_path, monkeypatch):
+    import mciscript
+    from mciscript import cli, recording
+    from mciscript.profile import load_profile, profile_file, urdf_file
 
-    shipped = profile_file("panda")
-    before = open(shipped, "rb").read()
+    # (should the checks ever let one through, nothing is written: the writers are stand-ins)
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: io.StringIO())
+    monkeypatch.setattr(recording, "write_plot", lambda *args: None)
+    shipped, model = profile_file("panda"), urdf_file(load_profile("panda"))
     code, _, err = run(tmp_path, "--record", shipped)  # the default robot, by name
     assert code == 2 and f"mci: --record {shipped} would overwrite the robot profile" in err
+    code, _, err = run(tmp_path, "--record", model)
+    assert code == 2 and f"mci: --record {model} would overwrite the robot's model (its URDF)" in err
     code, _, err = run(tmp_path, "--robot", "crane_x7", "--record", shipped)
-    assert code == 2 and "is among mciscript's own files" in err
-    import mciscript
-
+    assert code == 2 and "is inside mciscript's own folder" in err
     code, _, err = run(tmp_path, "--plot", os.path.join(os.path.dirname(mciscript.__file__), "new.png"))
-    assert code == 2 and "is among mciscript's own files" in err
-    assert open(shipped, "rb").read() == before
+    assert code == 2 and "is inside mciscript's own folder" in err
 
 
 def test_a_plot_that_fails_at_the_end_keeps_the_record_and_exits_1(tmp_path, monkeypatch):
@@ -264,3 +267,17 @@ def test_an_output_would_not_overwrite_an_included_file(tmp_path):
     code, _, err = run(tmp_path, "--record", str(tmp_path / "_lib.mci"), program='include "_lib.mci"\nprint x\n')
     assert code == 2 and "would overwrite the included file _lib.mci" in err
     assert (tmp_path / "_lib.mci").read_text() == "x = 1\n"
+
+
+def test_the_repl_says_a_record_that_fails_while_the_arm_stops_at_once_and_exits_1(tmp_path, monkeypatch):
+    from mciscript import cli
+
+    monkeypatch.setattr(cli, "_open_output", lambda path, **kwargs: FillingUp(rows=21))
+    program = "servoON\nmovePTPJointRel [0, 0, 0, 30, 0, 0, 0]\nwait 0.2\nassert false\nprint \"after\"\n"
+    monkeypatch.setattr("sys.stdin", io.StringIO(program))
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["repl", "--backend", "kinematic", "--record", "r.csv"], out, err)
+    assert (code, out.getvalue()) == (1, "after\n")
+    record_failure = "error: cannot write the record r.csv: No space left on device (the file ends here)\n"
+    assert err.getvalue().count(record_failure) == 1
+    assert err.getvalue().index(record_failure) < err.getvalue().index("note: the arm was stopped")  # at once

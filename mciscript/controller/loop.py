@@ -222,21 +222,15 @@ class KernelClient:
         if self._delivering or observers is None:
             return
         self._delivering = True
-        failure = None
         try:
             while self._pending:
                 sample = self._pending.popleft()
                 view = CycleView(observers, sample)
-                try:
-                    if sample.started:
-                        observers._motion_started(view)
-                    observers._cycle_done(view)
-                except Exception as e:  # (a record that cannot be written: the cycles after still count)
-                    failure = failure or e
+                if sample.started:
+                    observers._motion_started(view)
+                observers._cycle_done(view)
         finally:
             self._delivering = False
-        if failure is not None:
-            raise failure
 
     # ---- what a MotionKernel has --------------------------------------------------------
 

@@ -32,7 +32,7 @@ from mciscript.numtext import format_number
 from mciscript.planner.analytic_ik import ClosedFormIk, LayoutError
 from mciscript.planner.batch_fk import chain_fk
 from mciscript.profile import IK_BRANCHES as BRANCHES
-from mciscript.profile import RobotProfile, StructFlagBit
+from mciscript.profile import RobotProfile, StructFlagBit, urdf_file
 from mciscript.quiet import quiet
 
 # IK accuracy (CONTROLLER.md: 0.01 mm and 0.01 degree; we solve ten times tighter).
@@ -70,11 +70,9 @@ HALF_TURN = 180.0 + EDGE_MARGIN  # degrees
 
 def urdf_path(profile: RobotProfile) -> str:
     """The URDF file inside its installed package (never a download)."""
-    try:
-        root = importlib.resources.files(profile.urdf.package)
-    except ModuleNotFoundError:
-        raise ModelError(f"{profile.source}: the package '{profile.urdf.package}' that holds the URDF is not installed") from None
-    path = os.fspath(root / profile.urdf.path)
+    path = urdf_file(profile)
+    if path is None:
+        raise ModelError(f"{profile.source}: the package '{profile.urdf.package}' that holds the URDF is not installed")
     if not os.path.isfile(path):
         raise ModelError(f"{profile.source}: no URDF '{profile.urdf.path}' in the package '{profile.urdf.package}'")
     return path
