@@ -45,7 +45,7 @@ def check_output_paths(options, inputs: list[str]) -> None:
 
 
 def _own_folders() -> list[str]:
-    """The installed package's folders (its code, the shipped profiles and models): never an output's."""
+    """The installed package's folders (its code and the shipped profiles): never an output's."""
     import mciscript
     import mciscript.backends
 

@@ -81,7 +81,7 @@ def repr_value(value: object) -> str:
         if type(value) is tuple and _element_count(value) > MAX_PRINTED_ELEMENTS:
             raise OpError(f"the list is too large to print (more than {MAX_PRINTED_ELEMENTS:,} elements, nested ones counted)")
         return _repr(value)
-    except RecursionError:  # (a list in a list ... tens of thousands deep; the program itself is fine)
+    except RecursionError:  # (a list in a list ... some 10,000 deep; the program itself is fine)
         raise OpError("the list is nested too deeply to show") from None
 
 

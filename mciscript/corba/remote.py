@@ -77,10 +77,13 @@ def _references(orb, target: str):
         found = orb.string_to_object(target)
         context = found._narrow(CosNaming.NamingContext) if found._is_a(CosNaming.NamingContext._NP_RepositoryId) else None
         if context is not None:
+            def resolve(names):
+                return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in names)
+
             try:
-                return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("JARA_Common", "JARA_Middle"))
+                return resolve(("JARA_Common", "JARA_Middle"))
             except CosNaming.NamingContext.NotFound:  # a NEDO server's names only
-                return tuple(context.resolve([CosNaming.NameComponent(n, "")]) for n in ("Common", "Middle"))
+                return resolve(("Common", "Middle"))
         address, _, name = target.partition("#")
         *context_path, last = name.split("/")
         sibling = f"{address}#{'/'.join([*context_path, last.replace('Middle', 'Common')])}"
